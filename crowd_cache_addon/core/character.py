@@ -1,0 +1,74 @@
+"""A character as the renderer needs it, and its sampled animation.
+
+`Character` is the rest mesh in one shared space (the source scene's world space), with the top-4
+bone influences of every vertex. `AnimationLibrary` holds, for every action and keyframe, the
+skinning matrix of every bone (3x4, pose times inverse bind, in the same space), so that a vertex
+at keyframe k is  sum_i weight_i * M[k, bone_i] @ (position, 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .animation import Action, ActionTable
+
+INFLUENCES = 4
+
+
+@dataclass
+class WeightReport:
+    """What fitting every vertex to four influences cost."""
+
+    vertices_trimmed: int = 0  # vertices that had more than four influences
+    max_dropped_weight: float = 0.0  # largest single weight dropped (before renormalising)
+    vertices_unweighted: int = 0  # vertices bound to the root bone because they had no weight
+
+
+@dataclass
+class Character:
+    name: str
+    positions: np.ndarray  # (V, 3) float32 rest positions
+    normals: np.ndarray  # (V, 3) float32 unit rest normals
+    triangles: np.ndarray  # (T, 3) uint32 vertex indices
+    bone_indices: np.ndarray  # (V, 4) uint16, unused influences point at bone 0 with weight 0
+    bone_weights: np.ndarray  # (V, 4) float32, rows sum to 1
+    bone_names: list[str]
+    inverse_bind: np.ndarray  # (B, 4, 4) float32, rest-space inverse of each bone's bind matrix
+    weights: WeightReport = field(default_factory=WeightReport)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def vertex_count(self) -> int:
+        return len(self.positions)
+
+    @property
+    def bone_count(self) -> int:
+        return len(self.bone_names)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.positions.min(axis=0), self.positions.max(axis=0)
+
+    @property
+    def diagonal(self) -> float:
+        lo, hi = self.bounds()
+        return float(np.linalg.norm(hi - lo))
+
+
+@dataclass
+class AnimationLibrary:
+    table: ActionTable
+    bone_names: list[str]
+    matrices: list[np.ndarray]  # per action: (keyframes, B, 3, 4) float32 skinning matrices
+
+    def __post_init__(self):
+        for action, m in zip(self.table.actions, self.matrices):
+            assert m.shape == (action.keyframes, len(self.bone_names), 3, 4), (action.name, m.shape)
+
+    @property
+    def actions(self) -> tuple[Action, ...]:
+        return self.table.actions
+
+    def keyframe_matrices(self, action: int, keyframe: int) -> np.ndarray:
+        return self.matrices[action][keyframe]

@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.requirements-installed
 BLENDER ?= blender
 PYTEST := $(PY) -m pytest -q -p no:cacheprovider
 
-.PHONY: env demo test test-unit test-gl test-bpy test-blender clean
+.PHONY: env demo build test test-unit test-gl test-bpy test-blender test-matrix clean
 
 env: $(STAMP)
 
@@ -23,6 +23,10 @@ $(STAMP): requirements.txt
 demo: $(STAMP)
 	$(PY) -m crowd_cache_addon demo
 
+# dist/crowd_cache-<version>.zip through Blender's own extension builder, validated.
+build: $(STAMP)
+	$(PY) tools/build_extension.py --output-dir dist
+
 # Separate processes: moderngl's standalone context and Blender's gpu module must not share one.
 test: $(STAMP)
 	$(PYTEST) tests/unit
@@ -37,5 +41,18 @@ test-unit: $(STAMP)
 test-blender:
 	$(BLENDER) -b --factory-startup --python-exit-code 1 --python tests/blender/run.py
 
+# The bpy suite on the older LTS releases, each in its own environment (.venv-bpy-4.2, .venv-bpy-4.5).
+MATRIX := 4.2 4.5
+test-matrix:
+	@for v in $(MATRIX); do \
+	  env=.venv-bpy-$$v; \
+	  test -x $$env/bin/python || $(PYTHON) -m venv $$env || exit 1; \
+	  $$env/bin/python -m pip install --disable-pip-version-check -q "bpy~=$$v.0" numpy==1.26.4 \
+	    pytest==9.2.0 pytest-timeout==2.4.0 hypothesis==6.170.15 || exit 1; \
+	  echo "== bpy $$v"; \
+	  $$env/bin/python -m pytest -q -p no:cacheprovider tests/bpy || exit 1; \
+	  $$env/bin/python tests/blender/run.py || exit 1; \
+	done
+
 clean:
-	rm -rf $(VENV) dist build
+	rm -rf $(VENV) .venv-bpy-* dist build

@@ -1,0 +1,86 @@
+"""Build dist/crowd_cache-<version>.zip with Blender's own extension builder, then validate it.
+
+The manifest sits beside the crowd_cache_addon package, but Blender wants the manifest and an
+__init__.py side by side at the zip root. So the build stages exactly what ships (the manifest, a
+root __init__.py re-exporting register/unregister, crowd_cache_addon/ and shaders/) in a temporary
+folder and runs the builder there; tests/ and docs/ never reach the zip.
+
+    .venv/bin/python tools/build_extension.py [--output-dir dist]
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import re
+import shutil
+import sys
+import tempfile
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SHIPPED_FOLDERS = ("crowd_cache_addon", "shaders")
+ROOT_INIT = '''"""Crowd Cache extension root: Blender loads this; the add-on lives in crowd_cache_addon/."""
+
+from .crowd_cache_addon import register, unregister  # noqa: F401
+'''
+
+
+def manifest_version(manifest: pathlib.Path) -> str:
+    match = re.search(r'^version\s*=\s*"([^"]+)"', manifest.read_text(), re.MULTILINE)
+    return match.group(1) if match else ""
+
+
+def package_version() -> str:
+    text = (ROOT / "crowd_cache_addon" / "__init__.py").read_text()
+    return re.search(r'^__version__\s*=\s*"([^"]+)"', text, re.MULTILINE).group(1)
+
+
+def stage(folder: pathlib.Path) -> pathlib.Path:
+    """Copy what ships into `folder` (the extension's source folder for the builder)."""
+    shutil.copy2(ROOT / "blender_manifest.toml", folder / "blender_manifest.toml")
+    (folder / "__init__.py").write_text(ROOT_INIT)
+    for name in SHIPPED_FOLDERS:
+        shutil.copytree(ROOT / name, folder / name,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    return folder
+
+
+def blender_extension_cli(argv: list[str]) -> int:
+    import bpy  # noqa: F401  (puts Blender's bundled add-ons, bl_pkg among them, on sys.path)
+    import bl_pkg
+
+    return bl_pkg.cli_extension(argv)
+
+
+def build(output_dir: pathlib.Path) -> pathlib.Path:
+    """Build and validate the extension zip; returns its path. Raises SystemExit on failure."""
+    version = package_version()
+    if manifest_version(ROOT / "blender_manifest.toml") != version:
+        raise SystemExit(f"blender_manifest.toml: version {manifest_version(ROOT / 'blender_manifest.toml')!r} "
+                         f"differs from crowd_cache_addon.__version__ {version!r}")
+    output_dir = pathlib.Path(output_dir).resolve()
+    output_dir.mkdir(parents=True, exist_ok=True)
+    zip_path = output_dir / f"crowd_cache-{version}.zip"
+    zip_path.unlink(missing_ok=True)
+    with tempfile.TemporaryDirectory(prefix="crowd-cache-build-") as staging:
+        source = stage(pathlib.Path(staging))
+        if blender_extension_cli(["validate", str(source)]) != 0:
+            raise SystemExit("extension validate failed on the staged source")
+        if blender_extension_cli(["build", "--source-dir", str(source), "--output-filepath",
+                                  str(zip_path)]) != 0:
+            raise SystemExit("extension build failed")
+    if blender_extension_cli(["validate", str(zip_path)]) != 0:
+        raise SystemExit(f"extension validate failed on {zip_path.name}")
+    return zip_path
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--output-dir", default=str(ROOT / "dist"))
+    args = parser.parse_args(argv)
+    print(build(pathlib.Path(args.output_dir)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,164 @@
+"""Planners: from the crowd's agent states to a FramePlan, one call per rendered frame.
+
+`paper` (Lister et al. 2009): bins sorted by agent count (descending; ties by action, then bin
+index, i.e. by global bin id); each bin's two keys join the required set when they fit (a bin whose
+new keys do not fit is skipped, later bins are still tried) until the cache is full.
+
+`coherent`: the same greedy walk, but a bin is ranked by the skinning operations it saves this
+frame, agents minus keys it would bake, so bins whose keys are already resident cost nothing;
+bins that would not pay for their bakes are skipped, and at most `bake_budget` keys are baked.
+
+Both: slots that stay empty are filled, never evicting, with the other keys of the actions in use
+(ascending key id), so a cache holding every key in use stops updating after the first frame.
+Agents whose two keys are resident after the updates blend; the others are skinned.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .animation import ActionTable, AgentStates
+from .cache import KeyframeCache
+from .errors import SpecError
+from .plan import FramePlan, FrameStats
+from .policies import NEVER
+
+PLANNERS = ("paper", "coherent")
+
+
+class Planner:
+    def __init__(self, table: ActionTable, capacity: int, policy: str = "lru", planner: str = "paper",
+                 bytes_per_key: int = 0, bake_budget: int | None = None):
+        if int(capacity) != capacity or capacity < 0:
+            raise SpecError(f"cache_size: must be a whole number >= 0, got {capacity}")
+        if planner not in PLANNERS:
+            raise SpecError(f"planner: unknown planner '{planner}', expected one of {', '.join(PLANNERS)}")
+        if bake_budget is not None:
+            if planner != "coherent":
+                raise SpecError("bake_budget: only the 'coherent' planner takes a bake budget")
+            if int(bake_budget) != bake_budget or bake_budget < 0:
+                raise SpecError(f"bake_budget: must be a whole number >= 0, got {bake_budget}")
+        self.table = table
+        self.capacity = int(capacity)
+        self.planner = planner
+        self.bytes_per_key = int(bytes_per_key)
+        self.bake_budget = None if bake_budget is None else int(bake_budget)
+        self.cache = KeyframeCache(self.capacity, table.key_count, policy)
+        # Keys of each bin, for the greedy walk.
+        bins = np.arange(table.bin_count)
+        bin_action = np.repeat(np.arange(len(table)), table.keyframe_counts - 1)
+        self.bin_key0 = (table.key_offset[bin_action] + bins - table.bin_offset[bin_action]).astype(np.int64)
+
+    @property
+    def needs_future(self) -> bool:
+        return self.cache.policy.needs_future
+
+    def reset(self):
+        self.cache.reset()
+
+    def plan(self, states: AgentStates, future: list[AgentStates] | None = None) -> FramePlan:
+        """Plan one frame. `future`: the next frames' states, required by policy 'opt'."""
+        next_use = None
+        if future is not None:
+            demand = np.stack([self.demand(s) for s in future]) if future else None
+            next_use = next_use_from(demand, self.table.key_count)
+        return self._plan(states, next_use)
+
+    def demand(self, states: AgentStates) -> np.ndarray:
+        """Bool mask of the keys the paper planner would require for `states` (the OPT forecast)."""
+        mask = np.zeros(self.table.key_count, dtype=bool)
+        mask[self._paper(self._counts(states))] = True
+        return mask
+
+    def _counts(self, states):
+        return np.bincount(states.bin, minlength=self.table.bin_count)
+
+    def _plan(self, states: AgentStates, next_use) -> FramePlan:
+        counts = self._counts(states)
+        required = self._paper(counts) if self.planner == "paper" else self._coherent(counts)
+        in_use = np.zeros(len(self.table), dtype=bool)
+        in_use[states.action] = True
+        fill = np.flatnonzero(in_use[self.table.key_action])
+        update = self.cache.update(required, next_use, fill)
+
+        slot_of = self.cache.slot_of
+        slot0, slot1 = slot_of[states.key0], slot_of[states.key1]
+        blended = (slot0 >= 0) & (slot1 >= 0)
+        resident = self.cache.resident_keys
+        n_blended = int(np.count_nonzero(blended))
+        stats = FrameStats(
+            cache_updates=len(update.baked_keys), skinned=len(states) - n_blended, blended=n_blended,
+            hits=update.hits, misses=update.misses, resident=len(resident),
+            bytes_resident=len(resident) * self.bytes_per_key)
+        return FramePlan(
+            action=states.action, keyframe=states.keyframe, weight=states.weight, blended=blended,
+            slot0=np.where(blended, slot0, -1).astype(np.int32),
+            slot1=np.where(blended, slot1, -1).astype(np.int32),
+            bake_keys=update.baked_keys, bake_slots=update.baked_slots,
+            evicted_keys=update.evicted_keys, resident_keys=resident, stats=stats)
+
+    def _paper(self, counts) -> list[int]:
+        populated = np.flatnonzero(counts)
+        order = populated[np.argsort(-counts[populated], kind="stable")]
+        return self._walk(self.bin_key0[order].tolist(), None, None)
+
+    def _coherent(self, counts) -> list[int]:
+        populated = np.flatnonzero(counts)
+        key0 = self.bin_key0[populated]
+        resident = self.cache.slot_of >= 0
+        bakes = 2 - resident[key0].astype(np.int64) - resident[key0 + 1]
+        gain = counts[populated] - bakes
+        order = np.lexsort((populated, -counts[populated], -gain))
+        return self._walk(key0[order].tolist(), counts[populated][order].tolist(), resident)
+
+    def _walk(self, key0s, counts, resident) -> list[int]:
+        """Greedy walk over bins (few: at most the number of keys) in priority order."""
+        capacity = self.capacity
+        budget = capacity if self.bake_budget is None else self.bake_budget
+        required: set[int] = set()
+        for i, k0 in enumerate(key0s):
+            if len(required) >= capacity:
+                break
+            new = [k for k in (k0, k0 + 1) if k not in required]
+            if len(required) + len(new) > capacity:
+                continue
+            if counts is not None:  # coherent: pay only for keys that must be baked
+                bakes = sum(1 for k in new if not resident[k])
+                if bakes > budget or (bakes and counts[i] <= bakes):
+                    continue
+                budget -= bakes
+            required.update(new)
+        return sorted(required)
+
+
+def next_use_from(demand: np.ndarray | None, key_count: int) -> np.ndarray:
+    """Frames until each key is next required, from the (h, keys) demand of the next h frames."""
+    if demand is None or not len(demand):
+        return np.full(key_count, NEVER, dtype=np.int64)
+    first = demand.argmax(axis=0).astype(np.int64) + 1
+    return np.where(demand.any(axis=0), first, NEVER)
+
+
+def plan_timeline(table: ActionTable, states_per_frame: list[AgentStates], capacity: int,
+                  policy: str = "lru", planner: str = "paper", bytes_per_key: int = 0,
+                  bake_budget: int | None = None, lookahead: int | None = None) -> list[FramePlan]:
+    """Plan a whole known timeline; 'opt' sees every later frame (or only `lookahead` of them)."""
+    runner = Planner(table, capacity, policy, planner, bytes_per_key, bake_budget)
+    if not runner.needs_future:
+        return [runner._plan(states, None) for states in states_per_frame]
+    if lookahead is not None and (int(lookahead) != lookahead or lookahead < 0):
+        raise SpecError(f"lookahead: must be a whole number >= 0, got {lookahead}")
+    demand = np.stack([runner.demand(s) for s in states_per_frame]) if states_per_frame else None
+    # next_use[f]: frames from f to the next frame > f requiring each key, built backwards.
+    plans = [None] * len(states_per_frame)
+    after = np.full(table.key_count, NEVER, dtype=np.int64)  # absolute frame of next use after f
+    nexts = [None] * len(states_per_frame)
+    for f in range(len(states_per_frame) - 1, -1, -1):
+        nexts[f] = np.where(after == NEVER, NEVER, after - f)
+        after = np.where(demand[f], f, after)
+    for f, states in enumerate(states_per_frame):
+        next_use = nexts[f]
+        if lookahead is not None:
+            next_use = np.where(next_use <= lookahead, next_use, NEVER)
+        plans[f] = runner._plan(states, next_use)
+    return plans

@@ -1,0 +1,170 @@
+"""The `simulate` spec: JSON in (actions, cache, crowd), per-frame cache costs out.
+
+Format: docs/simulate.md. Every malformed field raises SpecError naming the field.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from .animation import Action, ActionTable, AgentStates
+from .crowd import scatter
+from .errors import SpecError
+from .planner import plan_timeline
+
+
+def _number(spec, field, kind=float, minimum=None, default=None, where=""):
+    name = f"{where}{field}"
+    if field not in spec:
+        if default is not None:
+            return default
+        raise SpecError(f"{name}: missing")
+    value = spec[field]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise SpecError(f"{name}: must be a number, got {json.dumps(value)}")
+    if kind is int and int(value) != value:
+        raise SpecError(f"{name}: must be a whole number, got {value}")
+    if minimum is not None and value < minimum:
+        raise SpecError(f"{name}: must be at least {minimum}, got {value}")
+    return kind(value)
+
+
+def load_spec(text: str) -> dict:
+    try:
+        spec = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise SpecError(f"spec: malformed JSON at line {error.lineno} column {error.colno}: {error.msg}")
+    if not isinstance(spec, dict):
+        raise SpecError("spec: must be a JSON object")
+    return spec
+
+
+def parse_actions(spec) -> ActionTable:
+    actions = spec.get("actions")
+    if not isinstance(actions, list) or not actions:
+        raise SpecError("actions: must be a non-empty list of {\"name\", \"keyframes\"}")
+    parsed = []
+    for i, action in enumerate(actions):
+        where = f"actions[{i}]."
+        if not isinstance(action, dict):
+            raise SpecError(f"actions[{i}]: must be an object with \"name\" and \"keyframes\"")
+        name = action.get("name", f"action {i}")
+        keyframes = _number(action, "keyframes", int, 2, where=where)
+        rate = _number(action, "rate", float, None, default=8.0, where=where)
+        if rate <= 0:
+            raise SpecError(f"{where}rate: must be positive, got {rate}")
+        loop = action.get("loop", True)
+        if not isinstance(loop, bool):
+            raise SpecError(f"{where}loop: must be true or false, got {json.dumps(loop)}")
+        parsed.append(Action(str(name), keyframes, rate, loop))
+    return ActionTable(parsed)
+
+
+def explicit_states(table: ActionTable, frames) -> list[AgentStates]:
+    if not isinstance(frames, list):
+        raise SpecError("frames: must be a list of {\"agents\": [[action_index, position], ...]}")
+    states = []
+    for f, frame in enumerate(frames):
+        agents = frame.get("agents") if isinstance(frame, dict) else None
+        if not isinstance(agents, list):
+            raise SpecError(f"frames[{f}].agents: must be a list of [action_index, position]")
+        try:
+            pairs = np.array(agents, dtype=np.float64).reshape(len(agents), 2)
+        except (TypeError, ValueError):
+            raise SpecError(f"frames[{f}].agents: every agent must be [action_index, position] numbers")
+        action, position = pairs[:, 0], pairs[:, 1]
+        bad = ~np.isfinite(pairs).all(axis=1) | (action != np.round(action)) | (action < 0) | (action >= len(table))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise SpecError(f"frames[{f}].agents[{i}]: action index must be a whole number in 0..{len(table) - 1}, "
+                            f"got {agents[i][0]}")
+        action = action.astype(np.int64)
+        last = table.keyframe_counts[action] - 1
+        bad = (position < 0) | (position > last)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            a = table.actions[action[i]]
+            raise SpecError(f"frames[{f}].agents[{i}]: position {position[i]:g} is outside action "
+                            f"'{a.name}' (0..{a.keyframes - 1})")
+        states.append(table.states(action, position))
+    return states
+
+
+def generated_states(table: ActionTable, spec) -> list[AgentStates]:
+    count = _number(spec, "agents", int, 0)
+    seed = _number(spec, "seed", int, 0, default=0)
+    frame_count = _number(spec, "frame_count", int, 0)
+    fps = _number(spec, "fps", float, None, default=24.0)
+    if fps <= 0:
+        raise SpecError(f"fps: must be positive, got {fps}")
+    speed = spec.get("speed_range", [1.0, 1.0])
+    if (not isinstance(speed, list) or len(speed) != 2
+            or not all(isinstance(s, (int, float)) and not isinstance(s, bool) for s in speed)):
+        raise SpecError(f"speed_range: must be [min, max], got {json.dumps(speed)}")
+    if not (np.isfinite(speed).all() and 0 <= speed[0] <= speed[1]):
+        raise SpecError(f"speed_range: need 0 <= min <= max, got {json.dumps(speed)}")
+    crowd = scatter(table, count, seed=seed, speed_range=(float(speed[0]), float(speed[1])))
+    return [crowd.states_at(table, f / fps) for f in range(frame_count)]
+
+
+def run_spec(spec: dict, timing: bool = False) -> dict:
+    """Run a parsed spec; the result is the JSON that `simulate` prints."""
+    table = parse_actions(spec)
+    capacity = _number(spec, "cache_size", int, 0)
+    policy = spec.get("policy", "lru")
+    planner = spec.get("planner", "paper")
+    for field, value in (("policy", policy), ("planner", planner)):
+        if not isinstance(value, str):
+            raise SpecError(f"{field}: must be a name, got {json.dumps(value)}")
+    bake_budget = None if "bake_budget" not in spec else _number(spec, "bake_budget", int, 0)
+    lookahead = None if "lookahead" not in spec else _number(spec, "lookahead", int, 0)
+    if "frames" in spec and "agents" in spec:
+        raise SpecError("spec: give either \"frames\" or a generated crowd (\"agents\"), not both")
+    if "frames" in spec:
+        states = explicit_states(table, spec["frames"])
+    elif "agents" in spec:
+        states = generated_states(table, spec)
+    else:
+        raise SpecError("spec: needs \"frames\" (explicit agents) or \"agents\" (a generated crowd)")
+
+    start = time.perf_counter()
+    plans = plan_timeline(table, states, capacity, policy, planner, bake_budget=bake_budget,
+                          lookahead=lookahead)
+    elapsed = time.perf_counter() - start
+    frames = [{
+        "cache_updates": p.stats.cache_updates, "skinned": p.stats.skinned,
+        "blended": p.stats.blended, "skin_ops": p.stats.skin_ops,
+        "baked": table.key_pairs(p.bake_keys), "evicted": table.key_pairs(p.evicted_keys),
+        "resident": table.key_pairs(p.resident_keys),
+    } for p in plans]
+    totals = {name: sum(frame[name] for frame in frames)
+              for name in ("cache_updates", "skinned", "blended", "skin_ops")}
+    result = {"frames": frames, "totals": totals}
+    if timing:
+        result["timing"] = time_planner(table, states, capacity, policy, planner, bake_budget,
+                                        lookahead, elapsed)
+    return result
+
+
+def time_planner(table, states, capacity, policy, planner, bake_budget, lookahead, elapsed) -> dict:
+    """Median and worst planner time per frame, measured frame by frame on a second run."""
+    from .planner import Planner
+
+    agents = len(states[0]) if states else 0
+    report = {"agents": agents, "frames": len(states), "timeline_ms": round(elapsed * 1e3, 3)}
+    if policy == "opt":  # OPT runs only over a known timeline: report the whole run per frame
+        report["per_frame_ms_mean"] = round(elapsed * 1e3 / max(1, len(states)), 4)
+        return report
+    runner = Planner(table, capacity, policy, planner, bake_budget=bake_budget)
+    times = []
+    for s in states:
+        start = time.perf_counter()
+        runner.plan(s)
+        times.append(time.perf_counter() - start)
+    if times:
+        report["per_frame_ms_median"] = round(float(np.median(times)) * 1e3, 4)
+        report["per_frame_ms_max"] = round(float(np.max(times)) * 1e3, 4)
+    return report

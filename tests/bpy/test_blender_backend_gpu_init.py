@@ -27,8 +27,7 @@ SCRIPT = textwrap.dedent("""
         ids = {kind: sorted(item.name for item in getattr(bpy.data, kind))
                for kind in ("scenes", "objects", "cameras", "meshes", "materials", "worlds",
                             "collections", "actions")}
-        return {"ids": ids, "engines": sorted(e.identifier for e in
-                            scene.render.bl_rna.properties["engine"].enum_items),
+        return {"ids": ids, "engine_registered": headless_gpu._GPUContextEngine.is_registered,
                 "scene": [bpy.context.scene.name, scene.frame_current, scene.render.engine,
                           scene.render.resolution_x, scene.render.resolution_y,
                           scene.camera.name if scene.camera else None,

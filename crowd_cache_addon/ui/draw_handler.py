@@ -1,0 +1,139 @@
+"""The viewport entry point: plan (and render) every crowd of the scene, once per scene frame.
+
+`draw_crowds(context)` is what the SpaceView3D POST_VIEW draw handler calls, and what headless
+tests call inside an offscreen buffer. It resolves crowds from the scene's settings on every call
+(no Blender data is kept between calls), computes one plan per crowd per scene frame (redraws and
+other viewports in the same frame reuse it, as the keyframe cache is a per-frame decision), hands
+it to the renderer, and never raises: a crowd that fails shows its one-line error in the panel and
+is skipped, and unexpected exceptions are counted for tests (state.counters["callback_errors"]).
+"""
+
+from __future__ import annotations
+
+import time
+
+import bpy
+
+from ..core.errors import CrowdCacheError
+from . import handlers, sources, state
+from .validate import crowd_problem
+
+
+def scene_seconds(scene, frame: float) -> float:
+    return frame * scene.render.fps_base / scene.render.fps
+
+
+def planner_key(crowd) -> tuple:
+    return (crowd.cache_size, crowd.policy, crowd.lookahead, crowd.planner)
+
+
+def scatter_key(crowd) -> tuple:
+    return (crowd.source, crowd.agent_count, round(crowd.area, 6), crowd.seed,
+            round(crowd.offset_randomness, 6), round(crowd.speed_randomness, 6),
+            tuple(round(item.weight, 6) for item in crowd.actions))
+
+
+def agents_for_frame(context, crowd, rt):
+    """The crowd's agents now: scattered ones are fixed, point ones follow their object."""
+    if crowd.source == 'POINTS':
+        depsgraph = context.evaluated_depsgraph_get()
+        if sources.evaluated_point_count(crowd.point_object, depsgraph) == 0:
+            raise CrowdCacheError(f"Point object '{crowd.point_object.name}' has no points")
+        return sources.points_crowd(crowd, rt.library.table, crowd.point_object, depsgraph)
+    if rt.crowd is None or rt.crowd_key != scatter_key(crowd):
+        rt.crowd = sources.scatter_crowd(crowd, rt.library.table)
+        rt.crowd_key = scatter_key(crowd)
+    return rt.crowd
+
+
+def ensure_planner(crowd, rt):
+    key = planner_key(crowd)
+    if rt.planner is None or rt.planner_key != key:
+        from .. import api
+
+        rt.planner = api.make_planner(crowd, rt.library, rt.character)
+        rt.planner_key = key
+        rt.plan = rt.frame = None
+    return rt.planner
+
+
+def plan_frame(context, scene, crowd, rt):
+    """The FramePlan of the scene's current frame, computed once per frame."""
+    frame = scene.frame_current + scene.frame_subframe
+    planner = ensure_planner(crowd, rt)
+    if crowd.source == 'SCATTER' and rt.crowd_key != scatter_key(crowd):
+        rt.plan = None
+    if rt.plan is not None and rt.frame == frame:
+        return rt.plan, rt.agents
+    agents = agents_for_frame(context, crowd, rt)
+    table = rt.library.table
+    seconds = scene_seconds(scene, frame)
+    future = None
+    if planner.needs_future:
+        step = scene_seconds(scene, 1.0)
+        future = [agents.states_at(table, seconds + i * step) for i in range(1, crowd.lookahead + 1)]
+    rt.plan = planner.plan(agents.states_at(table, seconds), future)
+    rt.frame, rt.agents = frame, agents
+    state.counters["plans"] += 1
+    return rt.plan, agents
+
+
+def draw_crowd(context, scene, crowd, rt) -> bool:
+    problem = crowd_problem(scene, crowd)
+    if problem:
+        rt.error = problem
+        return False
+    if rt.dirty or rt.key != _extract_key(crowd):
+        rt.dirty, rt.error, rt.stats = True, "", {}
+        handlers.schedule_rebuild()
+        return False
+    if rt.library is None:  # the last build failed: its error stays until the settings change
+        return False
+    start = time.perf_counter()
+    plan, agents = plan_frame(context, scene, crowd, rt)
+    from .. import api
+
+    api.render_plan(context, crowd, rt, plan, agents)
+    rt.stats = dict(plan.stats.as_dict(), agents=len(agents),
+                    ms=(time.perf_counter() - start) * 1000.0)
+    rt.error = ""
+    return True
+
+
+def _extract_key(crowd) -> tuple:
+    from .. import api
+
+    return api.extract_key(crowd)
+
+
+def draw_crowds(context) -> int:
+    """Plan and draw every shown crowd of the context's scene; returns how many were drawn."""
+    state.counters["draw_calls"] += 1
+    drawn = 0
+    try:
+        scene = context.scene
+        settings = getattr(scene, "crowd_cache", None)
+        crowds = list(settings.crowds) if settings is not None else []
+    except Exception as error:  # no scene (file loading): nothing to draw
+        state.record_callback_error(f"{type(error).__name__}: {error}")
+        return 0
+    for crowd in crowds:
+        if not crowd.enabled:
+            continue
+        rt = state.runtime(scene, crowd)
+        try:
+            drawn += draw_crowd(context, scene, crowd, rt)
+        except CrowdCacheError as error:
+            rt.error = str(error)
+        except Exception as error:  # a bug of ours: never let it out of a draw callback
+            rt.error = f"Internal error: {type(error).__name__}: {error}"
+            state.record_callback_error(rt.error)
+    return drawn
+
+
+def crowd_cache_draw_callback():
+    """What Blender calls: draw_crowds with the current context, nothing ever raised."""
+    try:
+        draw_crowds(bpy.context)
+    except Exception as error:
+        state.record_callback_error(f"{type(error).__name__}: {error}")

@@ -1,0 +1,81 @@
+"""App handlers and the rebuild timer: keep the runtime memory in step with the open file.
+
+File load and undo replace every Blender datablock, so: load_pre frees GPU data, load_post and
+undo/redo mark every crowd dirty. The draw callback never extracts (extraction evaluates the
+scene at other frames, which a draw callback must not do); it asks for a rebuild, and a timer does
+it on the main thread between redraws. All handlers are @persistent so a file load keeps them, and
+they only touch the add-on's own memory.
+"""
+
+import bpy
+from bpy.app.handlers import persistent
+
+from ..core.errors import CrowdCacheError
+from . import ledger, state
+
+REBUILD_DELAY_S = 0.1  # debounce: a burst of edits costs one rebuild
+
+
+@persistent
+def crowd_cache_load_pre(*_args):
+    state.free_gpu()
+
+
+@persistent
+def crowd_cache_load_post(*_args):
+    state.free_gpu()
+    state.mark_dirty()
+    schedule_rebuild()
+
+
+@persistent
+def crowd_cache_undo_post(*_args):
+    state.free_gpu()
+    state.mark_dirty()
+    schedule_rebuild()
+
+
+APP_HANDLERS = (
+    ("load_pre", crowd_cache_load_pre),
+    ("load_post", crowd_cache_load_post),
+    ("undo_post", crowd_cache_undo_post),
+    ("redo_post", crowd_cache_undo_post),
+)
+
+
+def schedule_rebuild():
+    # Timers never fire in background mode (no event loop); there tests rebuild through the api.
+    if not bpy.app.background:
+        ledger.add_timer(crowd_cache_rebuild_timer, first_interval=REBUILD_DELAY_S)
+
+
+def crowd_cache_rebuild_timer():
+    """Rebuild every dirty crowd of every scene, then redraw the 3D viewports; runs once."""
+    ledger.forget_timer(crowd_cache_rebuild_timer)
+    try:
+        rebuild_dirty()
+        tag_view3d_redraw()
+    except Exception as error:  # a timer's exception would only be printed: count it instead
+        state.record_callback_error(f"{type(error).__name__}: {error}")
+    return None
+
+
+def rebuild_dirty():
+    """Rebuild every shown crowd whose derived data is stale; errors go to each crowd's panel."""
+    from .. import api
+
+    for scene in bpy.data.scenes:
+        settings = getattr(scene, "crowd_cache", None)
+        for crowd in (settings.crowds if settings is not None else ()):
+            if crowd.enabled and state.runtime(scene, crowd).dirty:
+                try:
+                    api.rebuild_crowd(scene, crowd)
+                except CrowdCacheError:
+                    pass  # rebuild_crowd kept the message for the panel
+
+
+def tag_view3d_redraw():
+    for window in getattr(bpy.context.window_manager, "windows", ()):
+        for area in window.screen.areas:
+            if area.type == 'VIEW_3D':
+                area.tag_redraw()

@@ -1,0 +1,189 @@
+"""Operators: each gathers its context, calls one api function and reports the outcome.
+
+An api function that has not landed yet gives a clear "not available yet" report instead of a
+fake result. Errors of ours (CrowdCacheError) become one ERROR report and CANCELLED.
+"""
+
+import bpy
+from bpy.props import StringProperty
+
+from .. import api
+from ..core.errors import CrowdCacheError
+from . import handlers, props, state
+
+
+def _active(context):
+    try:
+        return props.active_crowd(context.scene)
+    except Exception:  # poll must return a bool, never raise
+        return None
+
+
+def call_api(operator, label: str, name: str, *args, **kwargs):
+    """Call api.<name>; returns (ok, result) after reporting any failure on `operator`."""
+    function = getattr(api, name, None)
+    if function is None:
+        operator.report({'ERROR'}, f"{label} is not available yet (api.{name} has not landed)")
+        return False, None
+    try:
+        return True, function(*args, **kwargs)
+    except CrowdCacheError as error:
+        operator.report({'ERROR'}, str(error))
+        return False, None
+
+
+class _CrowdOperator:
+    @classmethod
+    def poll(cls, context):
+        return _active(context) is not None
+
+
+class CROWDCACHE_OT_add_crowd(bpy.types.Operator):
+    """Add a crowd of the active armature (or an empty crowd to set up)"""
+
+    bl_idname = "crowd_cache.add_crowd"
+    bl_label = "Add Crowd"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context, "scene", None) is not None and hasattr(context.scene, "crowd_cache")
+
+    def execute(self, context):
+        active = context.active_object
+        character = active if active is not None and active.type == 'ARMATURE' else None
+        ok, _ = call_api(self, "Add Crowd", "add_crowd", context.scene, character)
+        return {'FINISHED'} if ok else {'CANCELLED'}
+
+
+class CROWDCACHE_OT_remove_crowd(_CrowdOperator, bpy.types.Operator):
+    """Remove the selected crowd (its settings only; no object of the scene changes)"""
+
+    bl_idname = "crowd_cache.remove_crowd"
+    bl_label = "Remove Crowd"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    def execute(self, context):
+        settings = context.scene.crowd_cache
+        index = min(settings.active_index, len(settings.crowds) - 1)
+        state.runtime(context.scene, settings.crowds[index]).free_gpu()
+        settings.crowds.remove(index)
+        settings.active_index = max(0, index - 1)
+        return {'FINISHED'}
+
+
+class CROWDCACHE_OT_add_action(_CrowdOperator, bpy.types.Operator):
+    """Add an action slot to the crowd's list"""
+
+    bl_idname = "crowd_cache.add_action"
+    bl_label = "Add Action"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    def execute(self, context):
+        crowd = _active(context)
+        crowd.actions.add()
+        crowd.active_action = len(crowd.actions) - 1
+        return {'FINISHED'}
+
+
+class CROWDCACHE_OT_remove_action(_CrowdOperator, bpy.types.Operator):
+    """Remove the selected action from the crowd's list"""
+
+    bl_idname = "crowd_cache.remove_action"
+    bl_label = "Remove Action"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        crowd = _active(context)
+        return crowd is not None and len(crowd.actions) > 0
+
+    def execute(self, context):
+        crowd = _active(context)
+        crowd.actions.remove(min(crowd.active_action, len(crowd.actions) - 1))
+        crowd.active_action = max(0, crowd.active_action - 1)
+        return {'FINISHED'}
+
+
+class CROWDCACHE_OT_rebuild(_CrowdOperator, bpy.types.Operator):
+    """Extract the character and its actions again and restart the keyframe cache"""
+
+    bl_idname = "crowd_cache.rebuild"
+    bl_label = "Rebuild"
+
+    def execute(self, context):
+        context.window_manager.progress_begin(0, 1)
+        try:
+            ok, _ = call_api(self, "Rebuild", "rebuild_crowd", context.scene, _active(context))
+        finally:
+            context.window_manager.progress_end()
+        handlers.tag_view3d_redraw()
+        return {'FINISHED'} if ok else {'CANCELLED'}
+
+
+class CROWDCACHE_OT_clear_cache(_CrowdOperator, bpy.types.Operator):
+    """Empty the keyframe cache; the next frame bakes what it needs afresh"""
+
+    bl_idname = "crowd_cache.clear_cache"
+    bl_label = "Clear Cache"
+
+    def execute(self, context):
+        ok, _ = call_api(self, "Clear Cache", "clear_cache", context.scene, _active(context))
+        handlers.tag_view3d_redraw()
+        return {'FINISHED'} if ok else {'CANCELLED'}
+
+
+class CROWDCACHE_OT_export_texture(_CrowdOperator, bpy.types.Operator):
+    """Write the character's animation texture (OpenEXR) and its JSON layout"""
+
+    bl_idname = "crowd_cache.export_texture"
+    bl_label = "Export Animation Texture"
+
+    filepath: StringProperty(subtype='FILE_PATH', default="animation.exr")
+    filter_glob: StringProperty(default="*.exr", options={'HIDDEN'})
+
+    def invoke(self, context, _event):
+        context.window_manager.fileselect_add(self)
+        return {'RUNNING_MODAL'}
+
+    def execute(self, context):
+        crowd = _active(context)
+        ok, _ = call_api(self, "Export Animation Texture", "export_animation_texture",
+                         crowd.character, [item.action for item in crowd.actions],
+                         bpy.path.abspath(self.filepath), rate=crowd.keyframe_rate)
+        if ok:
+            self.report({'INFO'}, f"Wrote {self.filepath}")
+        return {'FINISHED'} if ok else {'CANCELLED'}
+
+
+class CROWDCACHE_OT_convert_to_objects(_CrowdOperator, bpy.types.Operator):
+    """Make real armature and mesh copies of every agent, for final renders in EEVEE or Cycles"""
+
+    bl_idname = "crowd_cache.convert_to_objects"
+    bl_label = "Convert to Objects"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    def execute(self, context):
+        ok, _ = call_api(self, "Convert to Objects", "convert_to_objects", context.scene,
+                         _active(context))
+        return {'FINISHED'} if ok else {'CANCELLED'}
+
+
+class CROWDCACHE_OT_benchmark(_CrowdOperator, bpy.types.Operator):
+    """Run cache, skinning and static drawing side by side on this crowd and report"""
+
+    bl_idname = "crowd_cache.benchmark"
+    bl_label = "Benchmark"
+
+    def execute(self, context):
+        ok, report = call_api(self, "Benchmark", "benchmark_crowd", context.scene, _active(context))
+        if ok:
+            self.report({'INFO'}, str(report))
+        return {'FINISHED'} if ok else {'CANCELLED'}
+
+
+CLASSES = (
+    CROWDCACHE_OT_add_crowd, CROWDCACHE_OT_remove_crowd, CROWDCACHE_OT_add_action,
+    CROWDCACHE_OT_remove_action, CROWDCACHE_OT_rebuild, CROWDCACHE_OT_clear_cache,
+    CROWDCACHE_OT_export_texture, CROWDCACHE_OT_convert_to_objects, CROWDCACHE_OT_benchmark,
+)

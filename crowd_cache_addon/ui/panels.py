@@ -1,0 +1,177 @@
+"""The "Crowd" tab of the 3D viewport sidebar: settings, live statistics, one-line errors.
+
+Panels read settings and the runtime memory (ui/state.py) only: they never extract, plan or touch
+the GPU, and a panel that hits a bug shows one line instead of raising.
+"""
+
+import bpy
+
+from .. import api
+from . import props, state
+from .validate import crowd_problem
+
+
+def _megabytes(n: int) -> str:
+    return f"{n / 2 ** 20:.1f} MB" if n else state.PLACEHOLDER
+
+
+def _safe_draw(draw):
+    def wrapper(self, context):
+        try:
+            draw(self, context)
+        except Exception as error:  # a panel must never raise into Blender's UI
+            self.layout.label(text=f"Panel error: {type(error).__name__}: {error}", icon='ERROR')
+    wrapper.__doc__ = draw.__doc__
+    return wrapper
+
+
+class CROWDCACHE_UL_crowds(bpy.types.UIList):
+    def draw_item(self, _context, layout, _data, item, _icon, _active_data, _active_prop, _index):
+        row = layout.row(align=True)
+        row.prop(item, "name", text="", emboss=False, icon='COMMUNITY')
+        row.prop(item, "enabled", text="", emboss=False,
+                 icon='HIDE_OFF' if item.enabled else 'HIDE_ON')
+
+
+class CROWDCACHE_UL_actions(bpy.types.UIList):
+    def draw_item(self, _context, layout, _data, item, _icon, _active_data, _active_prop, _index):
+        row = layout.row(align=True)
+        row.prop(item, "action", text="")
+        row.prop(item, "weight", text="")
+
+
+class _CrowdPanel:
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "Crowd"
+
+
+class _CrowdSubPanel(_CrowdPanel):
+    bl_parent_id = "CROWDCACHE_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        try:
+            return props.active_crowd(context.scene) is not None
+        except Exception:
+            return False
+
+
+class CROWDCACHE_PT_main(_CrowdPanel, bpy.types.Panel):
+    bl_label = "Crowd Cache"
+
+    @_safe_draw
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.crowd_cache
+        row = layout.row()
+        row.template_list("CROWDCACHE_UL_crowds", "", settings, "crowds", settings, "active_index",
+                          rows=2)
+        column = row.column(align=True)
+        column.operator("crowd_cache.add_crowd", icon='ADD', text="")
+        column.operator("crowd_cache.remove_crowd", icon='REMOVE', text="")
+        crowd = props.active_crowd(context.scene)
+        if crowd is None:
+            layout.label(text="Select an armature and add a crowd")
+            return
+        rt = state.peek(context.scene, crowd)
+        problem = crowd_problem(context.scene, crowd) or (rt.error if rt is not None else "")
+        if problem:
+            layout.label(text=problem, icon='ERROR')
+        row = layout.row(align=True)
+        row.operator("crowd_cache.rebuild", icon='FILE_REFRESH')
+        row.operator("crowd_cache.clear_cache", icon='TRASH')
+
+
+class CROWDCACHE_PT_character(_CrowdSubPanel, bpy.types.Panel):
+    bl_label = "Character"
+
+    @_safe_draw
+    def draw(self, context):
+        layout = self.layout
+        crowd = props.active_crowd(context.scene)
+        layout.prop(crowd, "character")
+        row = layout.row()
+        row.template_list("CROWDCACHE_UL_actions", "", crowd, "actions", crowd, "active_action",
+                          rows=2)
+        column = row.column(align=True)
+        column.operator("crowd_cache.add_action", icon='ADD', text="")
+        column.operator("crowd_cache.remove_action", icon='REMOVE', text="")
+        layout.prop(crowd, "keyframe_rate")
+
+
+class CROWDCACHE_PT_agents(_CrowdSubPanel, bpy.types.Panel):
+    bl_label = "Agents"
+
+    @_safe_draw
+    def draw(self, context):
+        layout = self.layout
+        crowd = props.active_crowd(context.scene)
+        layout.row().prop(crowd, "source", expand=True)
+        if crowd.source == 'POINTS':
+            layout.prop(crowd, "point_object")
+        else:
+            layout.prop(crowd, "agent_count")
+            layout.prop(crowd, "area")
+        layout.prop(crowd, "seed")
+        layout.prop(crowd, "offset_randomness")
+        layout.prop(crowd, "speed_randomness")
+
+
+class CROWDCACHE_PT_cache(_CrowdSubPanel, bpy.types.Panel):
+    bl_label = "Keyframe Cache"
+
+    @_safe_draw
+    def draw(self, context):
+        layout = self.layout
+        crowd = props.active_crowd(context.scene)
+        row = layout.row()
+        row.prop(crowd, "cache_size")
+        row.label(text=_megabytes(api.cache_bytes(context.scene, crowd)))
+        layout.prop(crowd, "policy")
+        if crowd.policy == 'OPT':
+            layout.prop(crowd, "lookahead")
+        layout.prop(crowd, "planner")
+        layout.prop(crowd, "colour_mode")
+
+
+class CROWDCACHE_PT_stats(_CrowdSubPanel, bpy.types.Panel):
+    bl_label = "Statistics"
+
+    @_safe_draw
+    def draw(self, context):
+        crowd = props.active_crowd(context.scene)
+        rt = state.peek(context.scene, crowd)
+        stats = rt.stats if rt is not None else {}
+        placeholder = state.PLACEHOLDER
+        rows = (
+            ("Agents", stats.get("agents", placeholder)),
+            ("Blended", stats.get("blended", placeholder)),
+            ("Skinned", stats.get("skinned", placeholder)),
+            ("Bakes", stats.get("cache_updates", placeholder)),
+            ("Hit rate", f"{stats['hit_rate']:.0%}" if "hit_rate" in stats else placeholder),
+            ("Memory", _megabytes(stats.get("bytes_resident", 0))),
+            ("Time", f"{stats['ms']:.2f} ms" if "ms" in stats else placeholder),
+        )
+        grid = self.layout.grid_flow(columns=2, even_columns=True)
+        for label, value in rows:
+            grid.label(text=label)
+            grid.label(text=str(value))
+
+
+class CROWDCACHE_PT_tools(_CrowdSubPanel, bpy.types.Panel):
+    bl_label = "Tools"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    @_safe_draw
+    def draw(self, _context):
+        column = self.layout.column(align=True)
+        column.operator("crowd_cache.export_texture", icon='EXPORT')
+        column.operator("crowd_cache.convert_to_objects", icon='OUTLINER_OB_ARMATURE')
+        column.operator("crowd_cache.benchmark", icon='TIME')
+
+
+CLASSES = (
+    CROWDCACHE_UL_crowds, CROWDCACHE_UL_actions, CROWDCACHE_PT_main, CROWDCACHE_PT_character,
+    CROWDCACHE_PT_agents, CROWDCACHE_PT_cache, CROWDCACHE_PT_stats, CROWDCACHE_PT_tools,
+)

@@ -1,0 +1,64 @@
+"""register() and unregister() for the whole add-on, through one ledger (ui/ledger.py).
+
+register() goes in a fixed order (property groups before the pointers to them, then operators,
+panels, app handlers and the draw handler); unregister() undoes the ledger newest first. Both are
+idempotent, and a register() that fails halfway undoes what it did before re-raising. Nothing here
+touches the GPU: shaders and textures are made on the first draw, so enabling works in background
+mode too.
+"""
+
+import bpy
+
+from . import draw_handler, handlers, ledger, operators, panels, props, state
+
+
+def _register_steps():
+    # Looked up at call time, so a test can make one step fail.
+    for cls in props.CLASSES:
+        yield lambda cls=cls: ledger.add_class(cls)
+    for owner, name, factory in props.POINTERS:
+        yield lambda owner=owner, name=name, factory=factory: ledger.add_property(owner, name, factory())
+    for cls in operators.CLASSES + panels.CLASSES:
+        yield lambda cls=cls: ledger.add_class(cls)
+    for list_name, function in handlers.APP_HANDLERS:
+        yield lambda list_name=list_name, function=function: ledger.add_app_handler(list_name, function)
+    yield lambda: ledger.add_draw_handler(bpy.types.SpaceView3D, draw_handler.crowd_cache_draw_callback,
+                                          'WINDOW', 'POST_VIEW')
+
+
+def register():
+    if ledger.counts()["class"]:  # already registered
+        return
+    try:
+        for step in _register_steps():
+            step()
+    except BaseException:
+        unregister()
+        raise
+
+
+def unregister():
+    state.reset()  # GPU data first, while the classes that own it still exist
+    failures = ledger.undo_all()
+    if failures:
+        print("Crowd Cache: could not unregister:", "; ".join(failures))
+
+
+def _debug_state() -> dict:
+    """What is registered now, for tests: the ledger's counts and what Blender itself shows."""
+    ours = set(props.CLASSES + operators.CLASSES + panels.CLASSES)
+    app_handler_functions = {function for _, function in handlers.APP_HANDLERS}
+    return dict(
+        ledger.counts(),
+        classes_in_blender=sum(1 for cls in ours if getattr(bpy.types, cls.__name__, None) is cls
+                               or cls.is_registered),
+        app_handlers_in_blender=sum(
+            1 for list_name in {name for name, _ in handlers.APP_HANDLERS}
+            for function in getattr(bpy.app.handlers, list_name) if function in app_handler_functions),
+        scene_property=hasattr(bpy.types.Scene, "crowd_cache"),
+        runtimes=len(state.all_runtimes()),
+        gpu_objects=sum(1 for rt in state.all_runtimes() if rt.renderer is not None),
+        callback_errors=state.counters["callback_errors"],
+        last_callback_error=state.last_callback_error,
+        draw_calls=state.counters["draw_calls"],
+    )

@@ -1,0 +1,86 @@
+"""The add-on's runtime memory: per-crowd derived data, statistics and errors, never saved.
+
+Everything here is keyed by plain strings (scene name, crowd uid) and holds numpy data, planner
+objects and renderer objects only: no bpy.types.ID or other RNA reference, since undo and file
+load invalidate those. Blender data is looked up again on every draw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+PLACEHOLDER = "–"
+
+
+@dataclass
+class CrowdRuntime:
+    key: tuple = ()  # the settings the derived data was built from; a different key means rebuild
+    character: Any = None  # core.character.Character
+    library: Any = None  # core.character.AnimationLibrary
+    crowd: Any = None  # core.crowd.Crowd for scattered agents (point sources are read per frame)
+    crowd_key: tuple = ()
+    planner: Any = None  # core.planner.Planner
+    planner_key: tuple = ()
+    renderer: Any = None  # render-side object owning this crowd's GPU data (has .free())
+    dirty: bool = True
+    frame: Any = None  # the scene frame the current plan is for
+    plan: Any = None
+    agents: Any = None  # the core.crowd.Crowd the plan was made for
+    error: str = ""  # one line for the panel; the crowd is skipped while it is set
+    stats: dict = field(default_factory=dict)  # the last frame's figures, for the panel
+
+    def free_gpu(self):
+        renderer, self.renderer = self.renderer, None
+        if renderer is not None:
+            renderer.free()
+
+
+_runtimes: dict[tuple[str, str], CrowdRuntime] = {}
+counters = {"draw_calls": 0, "callback_errors": 0, "rebuilds": 0, "plans": 0}
+last_callback_error = ""
+
+
+def crowd_key(scene, crowd) -> tuple[str, str]:
+    return scene.name, crowd.uid or crowd.name
+
+
+def runtime(scene, crowd) -> CrowdRuntime:
+    return _runtimes.setdefault(crowd_key(scene, crowd), CrowdRuntime())
+
+
+def peek(scene, crowd) -> CrowdRuntime | None:
+    """The runtime of a crowd if one exists; creates nothing (for panels)."""
+    return _runtimes.get(crowd_key(scene, crowd))
+
+
+def all_runtimes():
+    return list(_runtimes.values())
+
+
+def free_gpu():
+    for rt in _runtimes.values():
+        rt.free_gpu()
+
+
+def mark_dirty():
+    """Derived data may no longer match the file (load, undo): rebuild it on the next draw."""
+    for rt in _runtimes.values():
+        rt.dirty = True
+        rt.plan = rt.frame = None
+
+
+def record_callback_error(message: str):
+    global last_callback_error
+    counters["callback_errors"] += 1
+    last_callback_error = message
+
+
+def reset():
+    """Forget everything (unregister): GPU data first, then the rest."""
+    global last_callback_error
+    free_gpu()
+    _runtimes.clear()
+    for name in counters:
+        counters[name] = 0
+    last_callback_error = ""

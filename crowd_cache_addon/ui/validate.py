@@ -1,0 +1,43 @@
+"""One line saying what is wrong with a crowd's settings, or "" when it can be built and drawn.
+
+Cheap enough for every panel redraw and every draw callback: it reads settings and object types,
+never extracts. Deeper problems (weights, limits) surface later as CrowdCacheError messages from
+extraction and rendering, shown in the same place.
+"""
+
+from __future__ import annotations
+
+
+def deforming_meshes(scene, armature) -> list:
+    """Mesh objects of `scene` deformed by `armature` through an Armature modifier."""
+    return [obj for obj in scene.objects if obj.type == 'MESH' and any(
+        mod.type == 'ARMATURE' and mod.object == armature for mod in obj.modifiers)]
+
+
+def crowd_problem(scene, crowd) -> str:
+    character = crowd.character
+    if character is None:
+        return "Pick a character armature"
+    if character.type != 'ARMATURE':
+        return f"Character '{character.name}' is a {character.type.lower()}, not an armature"
+    if scene.objects.get(character.name) != character:
+        return f"Character '{character.name}' is not in scene '{scene.name}' (deleted?)"
+    if not deforming_meshes(scene, character):
+        return f"Character '{character.name}' deforms no mesh (no Armature modifier points at it)"
+    if not crowd.actions:
+        return "Add at least one action"
+    for i, item in enumerate(crowd.actions):
+        if item.action is None:
+            return f"Action {i + 1} of the list is empty: pick an action or remove it"
+    if crowd.cache_size < 1:
+        return "Cache size is 0: give the keyframe cache at least one slot"
+    if crowd.source == 'SCATTER':
+        if not sum(item.weight for item in crowd.actions) > 0:
+            return "Every action weight is 0: give at least one action a weight"
+    else:
+        points = crowd.point_object
+        if points is None:
+            return "Pick a point object (mesh or point cloud)"
+        if scene.objects.get(points.name) != points:
+            return f"Point object '{points.name}' is not in scene '{scene.name}' (deleted?)"
+    return ""

@@ -59,6 +59,8 @@ class Planner:
     def plan(self, states: AgentStates, future: list[AgentStates] | None = None) -> FramePlan:
         """Plan one frame. `future`: the next frames' states, required by policy 'opt'."""
         next_use = None
+        if future is None and self.needs_future:
+            raise SpecError("policy 'opt': Planner.plan needs future=[next frames' states] (or use plan_timeline)")
         if future is not None:
             demand = np.stack([self.demand(s) for s in future]) if future else None
             next_use = next_use_from(demand, self.table.key_count)

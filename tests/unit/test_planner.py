@@ -1,0 +1,161 @@
+"""Planners over real crowds: the paper's greedy walk, invariants, coherent, OPT, lookahead."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from crowd_cache_addon.core.animation import Action, ActionTable
+from crowd_cache_addon.core.crowd import scatter
+from crowd_cache_addon.core.errors import SpecError
+from crowd_cache_addon.core.planner import Planner, plan_timeline
+
+
+def one_action(keyframes):
+    return ActionTable([Action("a", keyframes)])
+
+
+def states_in_bins(table, bins):
+    """Agents placed mid-bin, action 0."""
+    position = np.asarray(bins, dtype=np.float64) + 0.5
+    return table.states(np.zeros(len(bins), dtype=np.int64), position)
+
+
+def test_paper_skips_a_bin_whose_keys_do_not_fit_and_tries_later_bins():
+    table = one_action(8)
+    # bin 0: 5 agents (keys 0, 1); bin 3: 4 agents (keys 3, 4, do not fit); bin 1: 3 agents (key 2).
+    states = states_in_bins(table, [0] * 5 + [3] * 4 + [1] * 3)
+    plan = Planner(table, 3).plan(states)
+    assert plan.resident_keys.tolist() == [0, 1, 2]
+    assert plan.stats.blended == 8 and plan.stats.skinned == 4
+
+
+def test_paper_breaks_count_ties_by_bin_index():
+    table = ActionTable([Action("a", 6), Action("b", 6)])
+    action = np.array([1, 1, 0, 0])
+    states = table.states(action, np.array([3.5, 3.5, 2.5, 2.5]))  # two bins of two agents
+    plan = Planner(table, 2).plan(states)
+    assert table.key_pairs(plan.resident_keys) == [[0, 2], [0, 3]]
+
+
+def crowds():
+    @st.composite
+    def build(draw):
+        actions = [Action(f"a{i}", draw(st.integers(2, 9)), loop=draw(st.booleans()))
+                   for i in range(draw(st.integers(1, 3)))]
+        table = ActionTable(actions)
+        crowd = scatter(table, draw(st.integers(0, 40)), seed=draw(st.integers(0, 10**6)),
+                        speed_range=(0.5, 1.5))
+        times = np.arange(draw(st.integers(1, 8))) / 12.0
+        return table, [crowd.states_at(table, t) for t in times]
+
+    return build()
+
+
+PLANNERS = st.sampled_from(["paper", "coherent"])
+POLICIES = st.sampled_from(["lru", "nfu", "clock", "opt"])
+
+
+@settings(max_examples=60, deadline=None)
+@given(crowds(), st.integers(0, 12), PLANNERS, POLICIES)
+def test_every_frame_plan_is_consistent(crowd, capacity, planner, policy):
+    table, frames = crowd
+    slots = np.full(capacity, -1)  # what the renderer's cache texture holds, from the bakes alone
+    for plan, states in zip(plan_timeline(table, frames, capacity, policy, planner, bytes_per_key=96), frames):
+        assert len(set(plan.bake_slots.tolist())) == len(plan.bake_slots)
+        slots[plan.bake_slots] = plan.bake_keys
+        n = len(states)
+        # Every agent is drawn exactly once: blended or skinned.
+        drawn = np.concatenate([plan.blend_agents, plan.skin_agents])
+        assert np.array_equal(np.sort(drawn), np.arange(n))
+        assert plan.stats.blended + plan.stats.skinned == n
+        assert len(plan.resident_keys) <= capacity and plan.stats.resident == len(plan.resident_keys)
+        assert plan.stats.bytes_resident == 96 * len(plan.resident_keys)
+        # Blended agents read both of their keys from the slots that hold them.
+        b = plan.blended
+        assert np.array_equal(slots[plan.slot0[b]], states.key0[b])
+        assert np.array_equal(slots[plan.slot1[b]], states.key1[b])
+        assert np.array_equal(np.sort(slots[slots >= 0]), plan.resident_keys)
+        assert np.isin(states.key0[b], plan.resident_keys).all()
+        assert np.isin(states.key1[b], plan.resident_keys).all()
+        assert (plan.slot0[~b] == -1).all() and (plan.slot1[~b] == -1).all()
+        assert plan.stats.skin_ops == plan.stats.cache_updates + plan.stats.skinned
+        assert plan.stats.cache_updates == len(plan.bake_keys)
+
+
+@settings(max_examples=40, deadline=None)
+@given(crowds(), PLANNERS, POLICIES)
+def test_a_cache_holding_every_key_in_use_stops_updating_after_the_first_frame(crowd, planner, policy):
+    table, frames = crowd
+    in_use = np.unique(frames[0].action)
+    capacity = int(table.keyframe_counts[in_use].sum())
+    plans = plan_timeline(table, frames, capacity, policy, planner)
+    assert plans[0].stats.skinned == 0
+    for plan in plans[1:]:
+        assert plan.stats.cache_updates == 0 and plan.stats.skinned == 0
+
+
+@settings(max_examples=30, deadline=None)
+@given(crowds(), PLANNERS, POLICIES)
+def test_a_cache_of_size_zero_skins_everyone(crowd, planner, policy):
+    table, frames = crowd
+    for plan, states in zip(plan_timeline(table, frames, 0, policy, planner), frames):
+        assert plan.stats.skinned == len(states) and plan.stats.cache_updates == 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(crowds(), st.integers(1, 10))
+def test_opt_never_needs_more_updates_than_lru_nfu_clock(crowd, capacity):
+    table, frames = crowd
+    updates = {policy: sum(p.stats.cache_updates for p in plan_timeline(table, frames, capacity, policy))
+               for policy in ("opt", "lru", "nfu", "clock")}
+    assert updates["opt"] <= min(updates["lru"], updates["nfu"], updates["clock"]), updates
+
+
+def benchmark_crowd(agents=300, frames=48):
+    table = ActionTable([Action("walk", 30), Action("run", 25), Action("idle", 24), Action("wave", 20),
+                         Action("jump", 18, loop=False)])
+    crowd = scatter(table, agents, seed=3, speed_range=(0.8, 1.2))
+    return table, [crowd.states_at(table, f / 24) for f in range(frames)]
+
+
+def test_coherent_bakes_within_its_budget_and_beats_paper_on_a_looping_crowd():
+    table, frames = benchmark_crowd()
+    paper = plan_timeline(table, frames, 32, "lru", "paper")
+    coherent = plan_timeline(table, frames, 32, "lru", "coherent", bake_budget=4)
+    # The budget bounds demand bakes; only the first frame may also fill empty slots.
+    assert all(p.stats.misses <= 4 for p in coherent)
+    assert sum(p.stats.skin_ops for p in coherent) < sum(p.stats.skin_ops for p in paper)
+
+
+def test_lookahead_future_matches_the_timeline_opt():
+    table, frames = benchmark_crowd(agents=120, frames=20)
+    timeline = plan_timeline(table, frames, 24, "opt", lookahead=5)
+    planner = Planner(table, 24, "opt")
+    for f, states in enumerate(frames):
+        plan = planner.plan(states, future=frames[f + 1:f + 6])
+        assert np.array_equal(plan.bake_keys, timeline[f].bake_keys)
+    with pytest.raises(SpecError, match="opt"):
+        Planner(table, 24, "opt").plan(frames[0])
+
+
+def test_reset_forgets_residency():
+    table, frames = benchmark_crowd(agents=50, frames=2)
+    planner = Planner(table, 8)
+    first = planner.plan(frames[0])
+    planner.reset()
+    again = planner.plan(frames[0])
+    assert np.array_equal(first.bake_keys, again.bake_keys) and first.stats == again.stats
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(capacity=-1), "cache_size"),
+    (dict(capacity=2.5), "cache_size"),
+    (dict(planner="best"), "planner"),
+    (dict(policy="mru"), "policy"),
+    (dict(bake_budget=3), "bake_budget"),
+    (dict(planner="coherent", bake_budget=-1), "bake_budget"),
+])
+def test_bad_planner_arguments_name_the_field(kwargs, field):
+    args = dict(table=one_action(4), capacity=2) | kwargs
+    with pytest.raises(SpecError, match=f"^{field}: "):
+        Planner(**args)

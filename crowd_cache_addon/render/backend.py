@@ -1,0 +1,89 @@
+"""The small GPU interface the crowd renderer calls; one implementation per graphics API.
+
+The renderer (renderer.py) decides what to draw; a backend only creates, fills, draws and reads.
+Handles returned by a backend are opaque to the renderer and go back to the same backend.
+Conventions every backend follows:
+- Programs are compiled from interface.PROGRAMS[name] plus the shaders/ sources.
+- Texture data is numpy, shaped (height, width, 4) or (layers, height, width, 4), texel row 0
+  first (texelFetch y = 0); formats are 'RGBA32F' (float32) and 'RGBA32UI' (uint32).
+- Uniform values: Python int / float, or numpy arrays; a MAT4 is a (4, 4) array in the usual
+  mathematical convention (column vectors: clip = M @ (x, y, z, 1)), which the backend transposes
+  or not as its API needs.
+- Draws always start at instance 0 (programs add u_instance_offset themselves), enable depth test
+  and depth writes only when asked, never cull faces, never blend, and enable program point size
+  for 'POINTS'.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+
+class Backend(ABC):
+    name: str = ""
+    max_texture_size: int = 16384
+    max_texture_layers: int = 2048
+
+    @abstractmethod
+    def program(self, name: str):
+        """Compile the program interface.PROGRAMS[name]."""
+
+    @abstractmethod
+    def texture(self, data: np.ndarray, format: str, layered: bool = False):
+        """A texture holding `data`; layered: a 2D array texture from (layers, h, w, 4) data."""
+
+    @abstractmethod
+    def update_texture(self, texture, data: np.ndarray):
+        """Replace the whole contents of a 2D texture (same shape); returns the handle to use from
+        now on (a backend without partial uploads may have to create a new texture)."""
+
+    @abstractmethod
+    def mesh(self, attributes: dict[str, np.ndarray], triangles: np.ndarray):
+        """Vertex buffers (name -> (V, k) float32, names of interface.MESH_INPUTS) and an index
+        buffer of (T, 3) uint32 triangles."""
+
+    @abstractmethod
+    def target(self, width: int, height: int):
+        """An offscreen framebuffer: RGBA8 colour plus a depth buffer."""
+
+    @abstractmethod
+    def texture_target(self, texture):
+        """A framebuffer that draws into `texture` (the cache; no depth)."""
+
+    @abstractmethod
+    def clear(self, target, colour=(0.0, 0.0, 0.0, 1.0)):
+        """Clear colour (and depth, where the target has one)."""
+
+    @abstractmethod
+    def draw(self, program, mesh, primitive: str, instances: int, target,
+             textures: dict, uniforms: dict, depth: bool = True):
+        """Draw `instances` instances of the mesh: primitive 'TRIS' uses its triangles, 'POINTS'
+        one point per vertex. `textures` maps sampler names to texture handles."""
+
+    @abstractmethod
+    def read_pixels(self, target) -> np.ndarray:
+        """(height, width, 4) uint8 colour, top row first (as an image file stores it)."""
+
+    @abstractmethod
+    def read_texture(self, texture) -> np.ndarray:
+        """The texture's contents as (height, width, 4) float32 or uint32, exactly."""
+
+    @abstractmethod
+    def finish(self):
+        """Block until the GPU has executed everything issued so far."""
+
+    def gpu_timer_begin(self):
+        """Start timing GPU work (optional; pairs with gpu_timer_end)."""
+
+    def gpu_timer_end(self) -> float | None:
+        """GPU milliseconds since gpu_timer_begin, after finish(); None where unsupported."""
+        return None
+
+    @abstractmethod
+    def free(self, resource):
+        """Release one handle this backend returned; freeing None does nothing."""
+
+    def close(self):
+        """Release the backend's own context, if it owns one."""

@@ -1,123 +1,87 @@
 """The few entry points that operators, the command line and tests call.
 
-Each section belongs to one layer; functions import bpy lazily, so importing this module from the
-command line costs nothing and needs no Blender.
+Each section is owned by the part of the project it names; keep a section's helpers inside it.
 """
 
 from __future__ import annotations
 
-from .core.errors import CrowdCacheError
+# =================================================================================================
+# Characters: load, verify, export the animation texture (blender/extract.py, docs/characters.md)
+# =================================================================================================
+
+VERIFY_THRESHOLD = 1e-4  # largest keyframe error allowed, as a fraction of the bbox diagonal
 
 
-# --- Add-on: crowd settings (Scene.crowd_cache) -> runtime data for the draw handler ------------
-# Operators and the draw handler (crowd_cache_addon/ui) call these; tests call them directly.
+def load_character(source: str, armature: str | None = None, rate: float = 8.0,
+                   actions: list[str] | None = None, rates: dict[str, float] | None = None):
+    """(Character, AnimationLibrary) of `source`: "demo", a .blend (its current scene), or a
+    .glb/.gltf/.fbx imported with Blender's own importer.
 
-BAKED_VERTEX_BYTES = 32  # one baked vertex in the keyframe cache: position + normal, 2 RGBA32F texels
-
-
-def add_crowd(scene, character=None, name: str = "Crowd"):
-    """Add a crowd to `scene`; with an armature `character`, pick it and the actions it plays."""
-    from .ui import props
-
-    crowd = props.new_crowd(scene.crowd_cache, name)
-    if character is not None:
-        if character.type != 'ARMATURE':
-            raise CrowdCacheError(f"'{character.name}' is a {character.type.lower()}, not an armature")
-        crowd.character = character
-        for action in character_actions(character):
-            crowd.actions.add().action = action
-    return crowd
-
-
-def character_actions(character) -> list:
-    """The actions an armature plays: its active action, then those on its NLA strips, once each."""
-    found = []
-    data = character.animation_data
-    if data is not None:
-        candidates = [data.action] + [s.action for t in data.nla_tracks for s in t.strips]
-        for action in candidates:
-            if action is not None and action not in found:
-                found.append(action)
-    return found
-
-
-def extract_key(crowd) -> tuple:
-    """What the extracted character depends on: a change means extracting again."""
-    character = crowd.character
-    return (character.name if character else "", character.session_uid if character else 0,
-            tuple(item.action.name if item.action else "" for item in crowd.actions),
-            round(float(crowd.keyframe_rate), 6))
-
-
-def rebuild_crowd(scene, crowd):
-    """Extract the crowd's character and actions again and reset its cache (raises CrowdCacheError).
-
-    The error, if any, is also kept for the panel; GPU data is freed and rebuilt on the next draw.
+    Loading REPLACES the current Blender file (the demo is built in a new empty file): call it
+    from the command line or tests, or use blender.extract.extract() on a file you must keep.
+    `armature` picks one character when the file holds several; `rate` is keyframes per second,
+    overridden per action by `rates` and then by the action's "crowd_cache_rate" property.
     """
-    from .ui import state
-    from .ui.validate import crowd_problem
+    from .blender import extract, sources
 
-    rt = state.runtime(scene, crowd)
-    rt.free_gpu()
-    rt.key, rt.dirty = extract_key(crowd), False
-    rt.character = rt.library = rt.crowd = rt.planner = rt.plan = rt.agents = rt.frame = None
-    rt.crowd_key = rt.planner_key = ()
-    rt.stats = {}
-    state.counters["rebuilds"] += 1
-    try:
-        problem = crowd_problem(scene, crowd)
-        if problem:
-            raise CrowdCacheError(f"Crowd '{crowd.name}': {problem}")
-        load = globals().get("load_character")
-        if load is None:
-            raise CrowdCacheError("Character extraction is not available yet (api.load_character)")
-        rt.character, rt.library = load(crowd.character,
-                                        [item.action for item in crowd.actions],
-                                        rate=float(crowd.keyframe_rate))
-    except CrowdCacheError as error:
-        rt.error = str(error)
-        raise
-    rt.error = ""
-    return rt
+    scene = sources.open_source(source)
+    rig = extract.find_armature(scene, armature)
+    return extract.extract(rig, rate=rate, actions=actions, rates=rates)
 
 
-def make_planner(crowd, library, character):
-    from .core.planner import Planner
+def verify_character(source: str, armature: str | None = None, rate: float = 8.0,
+                     actions: list[str] | None = None, rates: dict[str, float] | None = None) -> dict:
+    """Reference skinning against Blender's own deformed mesh, at every keyframe of every action
+    and half-way between keyframes; errors are fractions of the rest bbox diagonal. Loads
+    `source` like load_character (replacing the current file). Shape keys are pinned to their
+    basis on the Blender side, since matrix-palette skinning leaves them out."""
+    import numpy as np
 
-    return Planner(library.table, int(crowd.cache_size), crowd.policy.lower(), crowd.planner.lower(),
-                   bytes_per_key=character.vertex_count * BAKED_VERTEX_BYTES)
+    from .blender import extract, sampling, snapshot, sources
+    from .core import skinning
+
+    scene = sources.open_source(source)
+    rig_object = extract.find_armature(scene, armature)
+    report = {"source": source, "armature": rig_object.name, "threshold": VERIFY_THRESHOLD, "actions": []}
+    with snapshot.preserved():
+        rig = extract.Rig(rig_object)
+        character = rig.character()
+        plans = rig.samplings(rate, actions, rates)
+        pinned = extract.pin_shape_keys(rig.parts)
+        diagonal = character.diagonal
+        for plan in plans:
+            blender = []
+            m = rig.sample(plan, lambda k, dg: blender.append(extract.deformed_positions(rig.parts, dg)))
+            errors = [np.linalg.norm(skinning.skin(character, m[k])[0] - blender[k], axis=1).max()
+                      for k in range(len(plan.frames))]
+            halfway = []
+            for k in range(len(plan.frames) - 1):  # keys of the interpolation between keyframes
+                sampling.go_to(scene, 0.5 * (plan.frames[k] + plan.frames[k + 1]))
+                truth = extract.deformed_positions(rig.parts, bpy_depsgraph())
+                mixed = 0.5 * (skinning.skin(character, m[k])[0] + skinning.skin(character, m[k + 1])[0])
+                halfway.append(np.linalg.norm(mixed - truth, axis=1).max())
+            report["actions"].append({
+                "name": plan.action.name,
+                "keyframes": len(plan.frames),
+                "rate": plan.rate,
+                "duration": plan.duration,
+                "keyframes_checked": len(errors),
+                "vertices": character.vertex_count,
+                "max_error": float(max(errors) / diagonal),
+                "halfway_max_deviation": float(max(halfway) / diagonal),
+            })
+    report.update({
+        "vertices": character.vertex_count,
+        "bones": character.bone_count,
+        "diagonal": diagonal,
+        "warnings": list(character.warnings),
+        "shape_keys_left_out": pinned,
+        "passed": all(a["max_error"] <= VERIFY_THRESHOLD for a in report["actions"]),
+    })
+    return report
 
 
-def render_plan(context, crowd, rt, plan, agents):
-    """Draw one planned frame; a no-op until the renderer (crowd_cache_addon/render) plugs in."""
-    return False
+def bpy_depsgraph():
+    import bpy
 
-
-def clear_cache(scene, crowd):
-    """Empty the crowd's keyframe cache and free its GPU data; the next draw bakes afresh."""
-    from .ui import state
-
-    rt = state.runtime(scene, crowd)
-    rt.free_gpu()
-    if rt.planner is not None:
-        rt.planner.reset()
-    rt.plan = rt.frame = rt.agents = None
-    rt.stats = {}
-
-
-def cache_bytes(scene, crowd) -> int:
-    """GPU memory the crowd's keyframe cache takes at its size (an estimate before extraction)."""
-    from .ui import state
-    from .ui.validate import deforming_meshes
-
-    rt = state.peek(scene, crowd)
-    if rt is not None and rt.character is not None:
-        vertices = rt.character.vertex_count
-    elif crowd.character is not None and crowd.character.type == 'ARMATURE':
-        vertices = sum(len(obj.data.vertices) for obj in deforming_meshes(scene, crowd.character))
-    else:
-        vertices = 0
-    return int(crowd.cache_size) * vertices * BAKED_VERTEX_BYTES
-
-
-# --- end of the add-on section -------------------------------------------------------------------
+    return bpy.context.evaluated_depsgraph_get()

@@ -1,0 +1,138 @@
+"""Sampling an armature's actions by evaluating the real pose at regular keyframe times.
+
+Which actions an armature has (its active action, then its NLA strips from the top track down),
+which slot each one plays through (Blender 5 slotted actions), the regular keyframe times of an
+action (the last one on the action's end), and playing one action alone: assigned as the active
+action with NLA evaluation off, so constraints and drivers act as they do in Blender. The callers
+wrap all of this in snapshot.preserved(), which puts the user's set-up back.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from ..core.errors import CharacterError
+
+RATE_PROPERTY = "crowd_cache_rate"  # keyframes per second, a per-action default
+LOOP_PROPERTY = "crowd_cache_loop"  # bool, overrides loop detection
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """Where one action is sampled: `frames` (scene frames, possibly fractional) at `rate`."""
+
+    action: bpy.types.Action
+    slot: bpy.types.ActionSlot
+    frames: np.ndarray
+    rate: float  # keyframes per second, adjusted so that the spacing is regular
+    duration: float  # seconds from the first keyframe to the last
+
+
+def armature_actions(armature) -> list:
+    """(action, slot) pairs the armature plays: the active action, then NLA strips top-down."""
+    anim = armature.animation_data
+    found = []
+    if anim is None:
+        return found
+    if anim.action is not None:
+        found.append((anim.action, anim.action_slot))
+    for track in reversed(anim.nla_tracks):  # tracks[0] is the bottom one
+        for strip in track.strips:
+            if strip.action is not None:
+                found.append((strip.action, strip.action_slot))
+    seen, unique = set(), []
+    for action, slot in found:
+        if action.name not in seen:
+            seen.add(action.name)
+            unique.append((action, slot))
+    return unique
+
+
+def slot_for(armature, action, slot=None):
+    """The slot of `action` that animates `armature`: the one given, else the one named after it,
+    else the only object slot."""
+    if slot is not None:
+        return slot
+    wanted = "OB" + armature.name
+    objects = [s for s in action.slots if s.target_id_type in ("OBJECT", "UNSPECIFIED")]
+    for s in objects:
+        if s.identifier == wanted:
+            return s
+    if len(objects) == 1:
+        return objects[0]
+    raise CharacterError(f"action '{action.name}': no slot for armature '{armature.name}' "
+                         f"(slots: {', '.join(s.identifier for s in action.slots) or 'none'})")
+
+
+def _keyframe_points(action, slot) -> int:
+    """The most keyframe points of any F-curve of the action's slot."""
+    most = 0
+    for layer in action.layers:
+        for strip in layer.strips:
+            bag = strip.channelbag(slot) if slot is not None else None
+            if bag is not None:
+                most = max([most] + [len(fc.keyframe_points) for fc in bag.fcurves])
+    return most
+
+
+def keyframe_times(action, slot, rate: float, fps: float) -> Sampling:
+    """Regular sample frames over the action's frame range, the last one on its end."""
+    start, end = (float(x) for x in action.frame_range)
+    if not end > start:
+        if _keyframe_points(action, slot) <= 1:
+            raise CharacterError(f"action '{action.name}': only one keyframe (frame {start:g}), "
+                                 "nothing to animate")
+        raise CharacterError(f"action '{action.name}': zero length (frame range {start:g} to {end:g})")
+    if not (math.isfinite(rate) and rate > 0):
+        raise CharacterError(f"action '{action.name}': keyframe rate must be positive, got {rate}")
+    duration = (end - start) / fps
+    keyframes = max(2, round(duration * rate) + 1)
+    frames = np.linspace(start, end, keyframes)
+    return Sampling(action, slot, frames, (keyframes - 1) / duration, duration)
+
+
+def play_alone(armature, action, slot):
+    """Make `action` (through `slot`) the only animation evaluated on the armature."""
+    anim = armature.animation_data or armature.animation_data_create()
+    if anim.use_tweak_mode:
+        raise CharacterError(f"armature '{armature.name}': the NLA is in tweak mode; leave it first")
+    anim.action = action
+    anim.action_slot = slot
+    anim.use_nla = False
+    anim.action_influence = 1.0
+    anim.action_blend_type = "REPLACE"
+    anim.action_extrapolation = "HOLD"
+
+
+def go_to(scene, frame: float):
+    """Set the scene to a possibly fractional frame and evaluate it."""
+    whole = math.floor(frame)
+    scene.frame_set(int(whole), subframe=float(frame - whole))
+
+
+def fps_of(scene) -> float:
+    return scene.render.fps / scene.render.fps_base
+
+
+def matrices(collection, name: str) -> np.ndarray:
+    """(N, 4, 4) float64 row-major matrices of property `name` of every item (one foreach_get)."""
+    flat = np.empty(len(collection) * 16, dtype=np.float32)
+    collection.foreach_get(name, flat)
+    return flat.reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)  # stored column-major
+
+
+def action_rate(action, default: float, rates: dict | None) -> float:
+    if rates and action.name in rates:
+        return float(rates[action.name])
+    if RATE_PROPERTY in action:
+        return float(action[RATE_PROPERTY])
+    return float(default)
+
+
+def action_loop(action) -> bool | None:
+    """The action's own loop setting, or None to detect it from the sampled poses."""
+    return bool(action[LOOP_PROPERTY]) if LOOP_PROPERTY in action else None

@@ -1,0 +1,1 @@
+"""Blender-side code: extraction, action sampling, the demo character (bpy, never gpu)."""

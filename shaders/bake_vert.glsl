@@ -2,7 +2,7 @@
  * on the cache texel of (slot, vertex) and carries the vertex skinned at the key's keyframe. */
 void main()
 {
-  vec4 bake = texelFetch(u_bakes, row_texel(gl_InstanceID + u_instance_offset, ROW_WIDTH), 0);
+  vec4 bake = texelFetch(u_bakes, row_texel(gpu_InstanceIndex + u_instance_offset, ROW_WIDTH), 0);
   int action = int(bake.x);
   int keyframe = int(bake.y);
   int slot = int(bake.z);

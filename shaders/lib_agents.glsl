@@ -25,11 +25,11 @@ Instance fetch_instance(int instance)
   return result;
 }
 
-/* The instance this vertex belongs to: draws start at 0, so gl_InstanceID plus the draw's
- * offset into u_instances is the same on every backend. */
+/* The instance this vertex belongs to. Every draw starts at instance 0 and adds its offset into
+ * u_instances itself, which means the same on every backend. */
 Instance current_instance()
 {
-  return fetch_instance(gl_InstanceID + u_instance_offset);
+  return fetch_instance(gpu_InstanceIndex + u_instance_offset);
 }
 
 vec3 agent_tint(int agent)

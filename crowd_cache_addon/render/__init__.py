@@ -1,0 +1,1 @@
+"""The renderer: shader assembly, one resource description for both backends, the GPU resource owner."""

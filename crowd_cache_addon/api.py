@@ -1,9 +1,13 @@
 """The few entry points that operators, the command line and tests call.
 
-Each section is owned by the part of the project it names; keep a section's helpers inside it.
+Each section belongs to one layer; functions import bpy lazily, so importing this module from the
+command line costs nothing and needs no Blender.
 """
 
 from __future__ import annotations
+
+from .core.errors import CrowdCacheError
+
 
 # =================================================================================================
 # Characters: load, verify, export the animation texture (blender/extract.py, docs/characters.md)
@@ -85,3 +89,107 @@ def bpy_depsgraph():
     import bpy
 
     return bpy.context.evaluated_depsgraph_get()
+
+
+# --- end of the characters section ---------------------------------------------------------------
+
+
+# =================================================================================================
+# Add-on: crowd settings (Scene.crowd_cache) -> runtime data for the draw handler (ui/)
+# Operators and the draw handler call these; tests call them directly. Imports are lazy (bpy).
+# =================================================================================================
+
+BAKED_VERTEX_BYTES = 32  # one baked vertex in the keyframe cache: position + normal, 2 RGBA32F texels
+
+
+def add_crowd(scene, character=None, name: str = "Crowd"):
+    """Add a crowd to `scene`; with an armature `character`, pick it and the actions it plays."""
+    from .core.errors import CrowdCacheError
+    from .ui import props
+
+    if character is not None and character.type != 'ARMATURE':
+        raise CrowdCacheError(f"'{character.name}' is a {character.type.lower()}, not an armature")
+    crowd = props.new_crowd(scene.crowd_cache, name)
+    if character is not None:
+        from .blender.sampling import armature_actions
+
+        crowd.character = character
+        for action, _slot in armature_actions(character):
+            crowd.actions.add().action = action
+    return crowd
+
+
+def extract_key(crowd) -> tuple:
+    """What the extracted character depends on: a change means extracting again."""
+    character = crowd.character
+    return (character.name if character else "", character.session_uid if character else 0,
+            tuple(item.action.name if item.action else "" for item in crowd.actions),
+            round(float(crowd.keyframe_rate), 6))
+
+
+def rebuild_crowd(scene, crowd):
+    """Extract the crowd's character and actions again and restart its cache; raises
+    CrowdCacheError, whose message is also kept for the panel. GPU data is rebuilt on the next draw."""
+    from .blender import extract
+    from .core.errors import CrowdCacheError
+    from .ui import state
+    from .ui.validate import crowd_problem
+
+    rt = state.runtime(scene, crowd)
+    rt.free_gpu()
+    rt.key, rt.dirty = extract_key(crowd), False
+    rt.character = rt.library = rt.crowd = rt.planner = rt.plan = rt.agents = rt.frame = None
+    rt.crowd_key = rt.planner_key = ()
+    rt.stats = {}
+    state.counters["rebuilds"] += 1
+    try:
+        problem = crowd_problem(scene, crowd)
+        if problem:
+            raise CrowdCacheError(f"Crowd '{crowd.name}': {problem}")
+        rt.character, rt.library = extract.extract(
+            crowd.character, rate=float(crowd.keyframe_rate),
+            actions=[item.action.name for item in crowd.actions])
+    except CrowdCacheError as error:
+        rt.error = str(error)
+        raise
+    rt.error = ""
+    return rt
+
+
+def make_planner(crowd, library, character):
+    from .core.planner import Planner
+
+    return Planner(library.table, int(crowd.cache_size), crowd.policy.lower(), crowd.planner.lower(),
+                   bytes_per_key=character.vertex_count * BAKED_VERTEX_BYTES)
+
+
+def render_plan(context, crowd, rt, plan, agents):
+    """Draw one planned frame; a no-op until the renderer (crowd_cache_addon/render) plugs in."""
+    return False
+
+
+def clear_cache(scene, crowd):
+    """Empty the crowd's keyframe cache and free its GPU data; the next draw bakes afresh."""
+    from .ui import state
+
+    rt = state.runtime(scene, crowd)
+    rt.free_gpu()
+    if rt.planner is not None:
+        rt.planner.reset()
+    rt.plan = rt.frame = rt.agents = None
+    rt.stats = {}
+
+
+def cache_bytes(scene, crowd) -> int:
+    """GPU memory the crowd's keyframe cache takes at its size (an estimate before extraction)."""
+    from .ui import state
+    from .ui.validate import deforming_meshes
+
+    rt = state.peek(scene, crowd)
+    if rt is not None and rt.character is not None:
+        vertices = rt.character.vertex_count
+    elif crowd.character is not None and crowd.character.type == 'ARMATURE':
+        vertices = sum(len(obj.data.vertices) for obj in deforming_meshes(scene, crowd.character))
+    else:
+        vertices = 0
+    return int(crowd.cache_size) * vertices * BAKED_VERTEX_BYTES

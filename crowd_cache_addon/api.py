@@ -23,14 +23,15 @@ def load_character(source: str, armature: str | None = None, rate: float = 8.0,
 
     Loading REPLACES the current Blender file (the demo is built in a new empty file): call it
     from the command line or tests, or use blender.extract.extract() on a file you must keep.
-    `armature` picks one character when the file holds several; `rate` is keyframes per second,
-    overridden per action by `rates` and then by the action's "crowd_cache_rate" property.
+    `armature` picks one character when the file holds several. Keyframes per second of each
+    action: rates[name], else rates["*"], else the action's "crowd_cache_rate" property, else
+    `rate`. `actions` (names) defaults to every action of the armature (the demo's, in order).
     """
     from .blender import extract, sources
 
     scene = sources.open_source(source)
     rig = extract.find_armature(scene, armature)
-    return extract.extract(rig, rate=rate, actions=actions, rates=rates)
+    return extract.extract(rig, rate=rate, actions=actions or sources.default_actions(source), rates=rates)
 
 
 def verify_character(source: str, armature: str | None = None, rate: float = 8.0,
@@ -50,7 +51,7 @@ def verify_character(source: str, armature: str | None = None, rate: float = 8.0
     with snapshot.preserved():
         rig = extract.Rig(rig_object)
         character = rig.character()
-        plans = rig.samplings(rate, actions, rates)
+        plans = rig.samplings(rate, actions or sources.default_actions(source), rates)
         pinned = extract.pin_shape_keys(rig.parts)
         diagonal = character.diagonal
         for plan in plans:

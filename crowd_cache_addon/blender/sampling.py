@@ -33,17 +33,22 @@ class Sampling:
 
 
 def armature_actions(armature) -> list:
-    """(action, slot) pairs the armature plays: the active action, then NLA strips top-down."""
+    """(action, slot) pairs the armature plays: the active action, then NLA strips top-down, then
+    the file's other actions that have a slot named after the armature (kept by a fake user)."""
     anim = armature.animation_data
     found = []
-    if anim is None:
-        return found
-    if anim.action is not None:
-        found.append((anim.action, anim.action_slot))
-    for track in reversed(anim.nla_tracks):  # tracks[0] is the bottom one
-        for strip in track.strips:
-            if strip.action is not None:
-                found.append((strip.action, strip.action_slot))
+    if anim is not None:
+        if anim.action is not None:
+            found.append((anim.action, anim.action_slot))
+        for track in reversed(anim.nla_tracks):  # tracks[0] is the bottom one
+            for strip in track.strips:
+                if strip.action is not None:
+                    found.append((strip.action, strip.action_slot))
+    wanted = "OB" + armature.name
+    for action in bpy.data.actions:
+        slot = action.slots.get(wanted)
+        if slot is not None:
+            found.append((action, slot))
     seen, unique = set(), []
     for action, slot in found:
         if action.name not in seen:
@@ -126,8 +131,11 @@ def matrices(collection, name: str) -> np.ndarray:
 
 
 def action_rate(action, default: float, rates: dict | None) -> float:
-    if rates and action.name in rates:
-        return float(rates[action.name])
+    """rates[name], else rates["*"] (every action), else the action's own property, else default."""
+    rates = rates or {}
+    for key in (action.name, "*"):
+        if key in rates:
+            return float(rates[key])
     if RATE_PROPERTY in action:
         return float(action[RATE_PROPERTY])
     return float(default)

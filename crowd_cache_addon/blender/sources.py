@@ -50,3 +50,12 @@ def open_source(source: str):
         raise CharacterError(f"file '{source}': unknown type '{extension}' "
                              "(use .blend, .glb, .gltf or .fbx, or 'demo')")
     return bpy.context.scene
+
+
+def default_actions(source: str):
+    """The demo's actions in their designed order; None (every action) for other sources."""
+    if source == "demo":
+        from .demo_character import DEMO_ACTIONS
+
+        return list(DEMO_ACTIONS)
+    return None

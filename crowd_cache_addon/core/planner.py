@@ -4,9 +4,11 @@
 index, i.e. by global bin id); each bin's two keys join the required set when they fit (a bin whose
 new keys do not fit is skipped, later bins are still tried) until the cache is full.
 
-`coherent`: the same greedy walk, but a bin is ranked by the skinning operations it saves this
-frame, agents minus keys it would bake, so bins whose keys are already resident cost nothing;
-bins that would not pay for their bakes are skipped, and at most `bake_budget` keys are baked.
+`coherent`: a greedy over cache slots instead of bins. A bin's worth is the skinning operations
+its missing keys save this frame (its agents, plus a neighbouring bin's agents when that bin's
+other key is already chosen, minus one bake per key not yet resident) per slot they take. So
+resident keys are free, runs of adjacent bins (n bins on n + 1 keys) win over scattered ones, a
+bin that does not pay for its bakes is left out, and at most `bake_budget` keys are baked.
 
 Both: slots that stay empty are filled, never evicting, with the other keys of the actions in use
 (ascending key id), so a cache holding every key in use stops updating after the first frame.
@@ -14,6 +16,8 @@ Agents whose two keys are resident after the updates blend; the others are skinn
 """
 
 from __future__ import annotations
+
+import heapq
 
 import numpy as np
 
@@ -48,6 +52,11 @@ class Planner:
         bins = np.arange(table.bin_count)
         bin_action = np.repeat(np.arange(len(table)), table.keyframe_counts - 1)
         self.bin_key0 = (table.key_offset[bin_action] + bins - table.bin_offset[bin_action]).astype(np.int64)
+        self.bin_action = bin_action.tolist()
+        # bin_at_key0[k]: the bin whose first key is k, -1 for an action's last key.
+        bin_at_key0 = np.full(table.key_count, -1, dtype=np.int64)
+        bin_at_key0[self.bin_key0] = bins
+        self.bin_at_key0 = bin_at_key0.tolist()
 
     @property
     def needs_future(self) -> bool:
@@ -102,34 +111,71 @@ class Planner:
     def _paper(self, counts) -> list[int]:
         populated = np.flatnonzero(counts)
         order = populated[np.argsort(-counts[populated], kind="stable")]
-        return self._walk(self.bin_key0[order].tolist(), None, None)
+        return self._walk(self.bin_key0[order].tolist())
 
     def _coherent(self, counts) -> list[int]:
-        populated = np.flatnonzero(counts)
-        key0 = self.bin_key0[populated]
-        resident = self.cache.slot_of >= 0
-        bakes = 2 - resident[key0].astype(np.int64) - resident[key0 + 1]
-        gain = counts[populated] - bakes
-        order = np.lexsort((populated, -counts[populated], -gain))
-        return self._walk(key0[order].tolist(), counts[populated][order].tolist(), resident)
+        """Greedy by saved skinning operations per slot, bins re-ranked as their neighbours join.
 
-    def _walk(self, key0s, counts, resident) -> list[int]:
-        """Greedy walk over bins (few: at most the number of keys) in priority order."""
+        Adding a bin's missing keys blends its agents and those of any neighbouring bin whose other
+        key is already chosen, and costs one bake per key not resident; a bin is taken while that
+        saves something, fits the free slots and the bake budget. The number of bins is bounded
+        by the number of keys, so this short heap walk is not a loop over agents.
+        """
         capacity = self.capacity
         budget = capacity if self.bake_budget is None else self.bake_budget
+        populated = np.flatnonzero(counts)
+        count = counts.tolist()
+        resident = (self.cache.slot_of >= 0).tolist()
+        bin_key0, bin_at_key0 = self.bin_key0.tolist(), self.bin_at_key0
+        chosen = [False] * self.table.key_count
+
+        def move(b):
+            """(saved operations, new keys, bakes) of adding bin b's keys."""
+            k0 = bin_key0[b]
+            new = [k for k in (k0, k0 + 1) if not chosen[k]]
+            saved = count[b] if new else 0
+            if new and new[0] == k0 and k0 > 0 and chosen[k0 - 1] and bin_at_key0[k0 - 1] >= 0:
+                saved += count[bin_at_key0[k0 - 1]]
+            if new and new[-1] == k0 + 1 and k0 + 2 < len(chosen) and chosen[k0 + 2] and bin_at_key0[k0 + 1] >= 0:
+                saved += count[bin_at_key0[k0 + 1]]
+            bakes = sum(1 for k in new if not resident[k])
+            return saved - bakes, new, bakes
+
+        def entry(b):
+            gain, new, _ = move(b)
+            return (-gain / len(new) if new else 0.0, -count[b], b)
+
+        heap = [entry(b) for b in populated.tolist()]
+        heapq.heapify(heap)
+        used = 0
+        while heap and used < capacity:
+            priority, _, b = heapq.heappop(heap)
+            if (priority, -count[b], b) != entry(b):  # stale: a neighbour joined since
+                heapq.heappush(heap, entry(b))
+                continue
+            gain, new, bakes = move(b)
+            if gain <= 0 or not new or used + len(new) > capacity or bakes > budget:
+                continue
+            for k in new:
+                chosen[k] = True
+            used += len(new)
+            budget -= bakes
+            # Neighbours whose cost or coverage changed get a fresh entry.
+            for n in (b - 2, b - 1, b + 1, b + 2):
+                if 0 <= n < len(count) and count[n] and self.bin_action[n] == self.bin_action[b]:
+                    heapq.heappush(heap, entry(n))
+        return [k for k in range(len(chosen)) if chosen[k]]
+
+    def _walk(self, key0s) -> list[int]:
+        """The paper's walk over bins (at most one per key) in priority order."""
+        capacity = self.capacity
         required: set[int] = set()
-        for i, k0 in enumerate(key0s):
+        for k0 in key0s:
             if len(required) >= capacity:
                 break
             new = [k for k in (k0, k0 + 1) if k not in required]
-            if len(required) + len(new) > capacity:
-                continue
-            if counts is not None:  # coherent: pay only for keys that must be baked
-                bakes = sum(1 for k in new if not resident[k])
-                if bakes > budget or (bakes and counts[i] <= bakes):
-                    continue
-                budget -= bakes
-            required.update(new)
+            if len(required) + len(new) <= capacity:
+                required.update(new)
         return sorted(required)
 
 

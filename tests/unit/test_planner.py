@@ -159,3 +159,19 @@ def test_bad_planner_arguments_name_the_field(kwargs, field):
     args = dict(table=one_action(4), capacity=2) | kwargs
     with pytest.raises(SpecError, match=f"^{field}: "):
         Planner(**args)
+
+
+def test_coherent_prefers_a_run_of_adjacent_bins_and_free_resident_keys():
+    table = one_action(10)
+    # Paper takes bins 0 and 4 (keys 0, 1, 4, 5): 11 blend, 4 bakes + 8 skinned. Coherent extends
+    # bin 0 by one key at a time (bins 1 and 2): 14 blend on keys 0..3, 4 bakes + 5 skinned.
+    first = states_in_bins(table, [0] * 6 + [4] * 5 + [1] * 4 + [2] * 4)
+    paper, coherent = Planner(table, 4, planner="paper"), Planner(table, 4, planner="coherent")
+    assert paper.plan(first).stats.skin_ops == 12
+    plan = coherent.plan(first)
+    assert plan.resident_keys.tolist() == [0, 1, 2, 3] and plan.stats.skin_ops == 9
+    # Bin 4 grows to 7 agents: coherent weighs its resident run as free and bakes nothing.
+    second = states_in_bins(table, [0] * 6 + [4] * 7 + [1] * 4 + [2] * 4)
+    assert paper.plan(second).stats.skin_ops == 8  # keys 0, 1, 4, 5 again: bins 1 and 2 skinned
+    plan = coherent.plan(second)
+    assert plan.stats.cache_updates == 0 and plan.stats.skin_ops == 7

@@ -86,6 +86,28 @@ def verify_character(source: str, armature: str | None = None, rate: float = 8.0
     return report
 
 
+def export_texture(source: str, out: str, armature: str | None = None, rate: float = 8.0,
+                   actions: list[str] | None = None, rates: dict[str, float] | None = None) -> dict:
+    """Write the animation texture of `source` to `out` (.exr, float32) and its layout beside it
+    (.json, docs/animation-texture.md). Loads like load_character. Returns a summary."""
+    import json
+    import os
+
+    from .blender.exr import write_exr
+    from .core import export_format, texture
+
+    character, library = load_character(source, armature, rate, actions, rates)
+    texels = texture.animation_texture(library)  # refuses layouts over the GPU limits
+    layout_path = os.path.splitext(out)[0] + ".json"
+    description = export_format.describe(library, os.path.basename(out), character)
+    write_exr(out, export_format.stacked(texels))
+    with open(layout_path, "w", encoding="utf-8") as f:
+        json.dump(description, f, indent=1)
+    return {"image": out, "layout": layout_path, "width": description["width"],
+            "height": description["height"], "texture_bytes": description["texture_bytes"],
+            "actions": len(library.actions), "bones": len(library.bone_names)}
+
+
 def bpy_depsgraph():
     import bpy
 

@@ -5,7 +5,9 @@ empty one), so callers that must keep the user's file use blender.extract on it 
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 
 import bpy
 
@@ -18,10 +20,25 @@ def _empty_file():
     bpy.ops.wm.read_homefile(use_empty=True)
 
 
-def _silently(operator, **kwargs):
-    """Run an importer; its report lines go to the log, a failure becomes one line of ours."""
+@contextlib.contextmanager
+def _stdout_to_stderr():
+    """Importers print progress on stdout; the command line keeps stdout for its JSON."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
     try:
-        result = operator(**kwargs)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _silently(operator, **kwargs):
+    """Run an importer with its chatter on stderr; a failure becomes one line of ours."""
+    try:
+        with _stdout_to_stderr():
+            result = operator(**kwargs)
     except RuntimeError as error:
         first = str(error).strip().splitlines()[-1] if str(error).strip() else "import failed"
         raise CharacterError(f"file '{kwargs.get('filepath')}': cannot be read ({first})") from None
@@ -34,8 +51,9 @@ def open_source(source: str):
     if source == "demo":
         from .demo_character import build_demo
 
-        _empty_file()
-        build_demo(bpy.context.scene)
+        with _stdout_to_stderr():
+            _empty_file()
+            build_demo(bpy.context.scene)
         return bpy.context.scene
     path = os.path.abspath(source)
     if not os.path.isfile(path):
@@ -44,7 +62,8 @@ def open_source(source: str):
     if extension == ".blend":
         _silently(bpy.ops.wm.open_mainfile, filepath=path, load_ui=False)
     elif extension in IMPORTERS:
-        _empty_file()
+        with _stdout_to_stderr():
+            _empty_file()
         _silently(getattr(bpy.ops.import_scene, IMPORTERS[extension]), filepath=path)
     else:
         raise CharacterError(f"file '{source}': unknown type '{extension}' "

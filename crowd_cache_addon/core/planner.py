@@ -8,7 +8,8 @@ new keys do not fit is skipped, later bins are still tried) until the cache is f
 its missing keys save this frame (its agents, plus a neighbouring bin's agents when that bin's
 other key is already chosen, minus one bake per key not yet resident) per slot they take. So
 resident keys are free, runs of adjacent bins (n bins on n + 1 keys) win over scattered ones, a
-bin that does not pay for its bakes is left out, and at most `bake_budget` keys are baked.
+bin that does not pay for its bakes this frame waits, and at most `bake_budget` keys are baked.
+Slots still free after that are filled by the paper's walk over the remaining bins.
 
 Both: slots that stay empty are filled, never evicting, with the other keys of the actions in use
 (ascending key id), so a cache holding every key in use stops updating after the first frame.
@@ -164,6 +165,18 @@ class Planner:
             for n in (b - 2, b - 1, b + 1, b + 2):
                 if 0 <= n < len(count) and count[n] and self.bin_action[n] == self.bin_action[b]:
                     heapq.heappush(heap, entry(n))
+        # Slots left over: the paper's walk over the remaining bins, so spare slots still fill
+        # with keys that later frames reuse (a one-agent bin pays for its bakes within a few frames).
+        if used < capacity and budget > 0:
+            for b in populated[np.argsort(-counts[populated], kind="stable")].tolist():
+                k0 = bin_key0[b]
+                new = [k for k in (k0, k0 + 1) if not chosen[k]]
+                bakes = sum(1 for k in new if not resident[k])
+                if new and used + len(new) <= capacity and bakes <= budget:
+                    for k in new:
+                        chosen[k] = True
+                    used += len(new)
+                    budget -= bakes
         return [k for k in range(len(chosen)) if chosen[k]]
 
     def _walk(self, key0s) -> list[int]:

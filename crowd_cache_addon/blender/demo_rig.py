@@ -140,8 +140,8 @@ def build_mesh():
         (0.86, 0.010, 0.130, 0.090), (0.90, 0.010, 0.160, 0.105), (0.95, 0.008, 0.168, 0.110),
         (1.00, 0.005, 0.160, 0.104), (1.06, 0.000, 0.145, 0.094), (1.12, -0.004, 0.142, 0.094),
         (1.18, -0.008, 0.150, 0.100), (1.24, -0.012, 0.162, 0.108), (1.30, -0.014, 0.172, 0.112),
-        (1.35, -0.012, 0.178, 0.110), (1.39, -0.006, 0.176, 0.102), (1.425, 0.000, 0.150, 0.088),
-        (1.455, 0.004, 0.085, 0.066), (1.49, 0.008, 0.056, 0.056), (1.54, 0.010, 0.052, 0.054),
+        (1.35, -0.012, 0.178, 0.110), (1.39, -0.006, 0.182, 0.104), (1.425, 0.000, 0.158, 0.090),
+        (1.455, 0.004, 0.100, 0.070), (1.49, 0.008, 0.056, 0.056), (1.54, 0.010, 0.052, 0.054),
         (1.60, 0.012, 0.050, 0.052),
     ])
     z = np.linspace(torso[0, 0], torso[-1, 0], 22)  # even rings, so every joint has some to bend
@@ -166,9 +166,9 @@ def build_mesh():
 
     # Head: an egg, slightly deeper than wide, chin forward; and a nose to show where it faces.
     phi = np.linspace(-np.pi / 2, np.pi / 2, 13)
-    hz = 1.655 + 0.118 * np.sin(phi)
+    hz = 1.648 + 0.113 * np.sin(phi)
     hy = -0.012 - 0.012 * np.cos(phi) * (np.sin(phi) < 0)
-    hr = np.c_[0.080 * np.cos(phi), 0.098 * np.cos(phi)]
+    hr = np.c_[0.084 * np.cos(phi), 0.099 * np.cos(phi)]
     hr[0] = hr[-1] = 0.0
     add(Part(np.c_[np.zeros(13), hy, hz], hr, X, 18), lambda v, ring, w: w.__setitem__((slice(None), bone["head"]), 1.0))
     nose = _capped([(0.0, -0.098, 1.648), (0.0, -0.118, 1.636)], [(0.014, 0.012), (0.009, 0.007)], 0.005, 0.008, 2)
@@ -344,7 +344,7 @@ def _idle(u):
 
 def _wave(u):
     up = smoothstep(0.0, 0.2, u) * (1 - smoothstep(0.8, 1.0, u))  # raise, wave, lower
-    swing = np.sin(2 * np.pi * 4 * (u - 0.2)) * smoothstep(0.15, 0.25, u) * (1 - smoothstep(0.75, 0.85, u))
+    swing = np.sin(2 * np.pi * 2 * (u - 0.2)) * smoothstep(0.15, 0.25, u) * (1 - smoothstep(0.75, 0.85, u))
     rot = dict(_ARMS_DOWN)
     rot.update({
         "shoulder.R": (0, 0, -12 * up), "upper_arm.R": (-20 * up, 4 + 96 * up, 0),
@@ -356,17 +356,19 @@ def _wave(u):
 
 def _jump(u):
     # Crouch, push off with the arms swinging up, fly, land in a crouch, stand.
-    times = [0.0, 0.22, 0.34, 0.46, 0.58, 0.72, 1.0]
-    crouch = np.interp(u, times, [0, 1, 0, 0.25, 0, 0.8, 0])
-    arms = np.interp(u, times, [0, 0.4, -1.0, -0.8, -0.3, 0.3, 0])
-    lift = np.interp(u, times, [0, 0, 0.05, 0.30, 0.05, 0, 0])
+    times = [0.0, 0.22, 0.40, 0.50, 0.62, 0.76, 1.0]
+    crouch = np.interp(u, times, [0, 1, 0, 0.2, 0, 0.8, 0])
+    # The arm swing spans more time than the push-off: fast swings blend badly between keyframes.
+    arms = np.interp(u, [0.0, 0.16, 0.46, 0.58, 0.76, 1.0], [0, 0.35, -0.6, -0.3, 0.25, 0])
+    lift = np.interp(u, times, [0, 0, 0.05, 0.28, 0.05, 0, 0])
     bend = 48 * crouch
+    swing = 50 * arms if arms > 0 else 150 * arms  # back behind the hips, then up over the head
     rot = {s: (a, 0, 0) for s, a in (("thigh.L", -bend), ("thigh.R", -bend), ("shin.L", 2 * bend), ("shin.R", 2 * bend),
                                      ("foot.L", -bend), ("foot.R", -bend))}
-    air = np.interp(u, times, [0, 0, 0.4, 1.0, 0.4, 0, 0])
+    air = np.interp(u, times, [0, 0, 0.4, 1.0, 0.4, 0, 0])  # toes point down in the air
     rot.update({"foot.L": (-bend + 35 * air, 0, 0), "foot.R": (-bend + 35 * air, 0, 0),
                 "spine": (28 * crouch, 0, 0), "chest": (6 * crouch, 0, 0), "neck": (-14 * crouch, 0, 0), "head": (-8 * crouch, 0, 0),
-                "upper_arm.L": (60 * arms, -4 - 10 * max(0.0, -arms), 0), "upper_arm.R": (60 * arms, 4 + 10 * max(0.0, -arms), 0),
+                "upper_arm.L": (swing, -4 - 10 * max(0.0, -arms), 0), "upper_arm.R": (swing, 4 + 10 * max(0.0, -arms), 0),
                 "forearm.L": (-10 - 20 * abs(arms), 0, 0), "forearm.R": (-10 - 20 * abs(arms), 0, 0), "hips": (0, 0, 0)})
     return rot, np.array([0.0, 0.0, lift])
 
@@ -375,8 +377,8 @@ ACTIONS = (
     ActionSpec("walk", 30, 3, True, 8.0, _walk),
     ActionSpec("run", 18, 2, True, 12.0, _run),
     ActionSpec("idle", 72, 6, True, 4.0, _idle),
-    ActionSpec("wave", 48, 3, True, 8.0, _wave),
-    ActionSpec("jump", 36, 2, False, 10.0, _jump),
+    ActionSpec("wave", 48, 2, True, 10.0, _wave),
+    ActionSpec("jump", 42, 2, False, 12.0, _jump),
 )
 
 

@@ -1,0 +1,292 @@
+"""The Blender backend: the crowd renderer's GPU calls on Blender's `gpu` module.
+
+Programs are declared through GPUShaderCreateInfo generated from interface.PROGRAMS (so they also
+build on Vulkan and Metal); nothing here is written twice. Blender's GPU is initialised headless on
+the first backend made (headless_gpu), never at import. What bpy 5.0 cannot do is worked around
+here: no partial texture uploads (update_texture makes a new texture), no integer texture data at
+creation (an RGBA32UI texture starts cleared) and no integer read-back (a GPU copy into float
+halves, see shaders/readback_*.glsl).
+
+Besides offscreen targets, CURRENT_FRAMEBUFFER draws into whatever framebuffer is bound with its
+viewport as it is: what the 3D viewport's draw handler needs (viewport.py).
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import bpy  # noqa: F401  (gpu and mathutils exist once bpy is imported)
+import gpu
+import mathutils
+import numpy as np
+
+from ..core.errors import CrowdCacheError
+from .backend import Backend
+from .headless_gpu import ensure_gpu
+from .interface import DEFINES, PROGRAMS, Program, Varying
+from .shader_source import library_source
+
+# Test-only copy of an RGBA32UI texture into two RGBA32F ones (integer read-back is broken).
+_READBACK = Program(
+    name="readback",
+    vertex=("lib_common.glsl", "readback_vert.glsl"),
+    fragment=("readback_frag.glsl",),
+    samplers=(("u_source", "UINT_2D"),),
+    uniforms=(),
+    inputs=(),
+    varyings=(Varying("v_bits", "UVEC4", "flat"),),
+    outputs=(("frag_low", "VEC4"), ("frag_high", "VEC4")),
+    interface_name="readback_iface",
+)
+
+
+def create_info(program: Program) -> gpu.types.GPUShaderCreateInfo:
+    """Blender's declaration of a program, generated from its interface entry."""
+    info = gpu.types.GPUShaderCreateInfo()
+    for name, value in DEFINES.items():
+        info.define(name, str(value))
+    for binding, (name, kind) in enumerate(program.samplers):
+        info.sampler(binding, kind, name)
+    for name, kind in program.uniforms:
+        info.push_constant(kind, name)
+    for location, (name, kind) in enumerate(program.inputs):
+        info.vertex_in(location, kind, name)
+    if program.varyings:
+        stage_interface = gpu.types.GPUStageInterfaceInfo(program.interface_name)
+        for varying in program.varyings:
+            getattr(stage_interface, varying.interpolation)(varying.type, varying.name)
+        info.vertex_out(stage_interface)
+    for location, (name, kind) in enumerate(program.outputs):
+        info.fragment_out(location, kind, name)
+    info.vertex_source(library_source(program.vertex))
+    info.fragment_source(library_source(program.fragment))
+    return info
+
+
+class _Program:
+    def __init__(self, spec: Program):
+        self.spec = spec
+        try:
+            self.shader = gpu.shader.create_from_info(create_info(spec))
+        except Exception as error:  # Blender prints the compiler log; ours names the program
+            raise CrowdCacheError(f"shader '{spec.name}': Blender could not compile it ({error})") from None
+        # Only the uniforms the compiler kept: setting one it optimised away raises.
+        self.uniform_types = {name: kind for name, kind in spec.uniforms if self._active(name)}
+        self.samplers = [name for name, _kind in spec.samplers]
+
+    def _active(self, name) -> bool:
+        try:
+            self.shader.uniform_from_name(name)
+        except ValueError:
+            return False
+        return True
+
+    def set_uniform(self, name, value):
+        kind = self.uniform_types.get(name)
+        if kind is None:  # the renderer may pass uniforms a program does not use
+            return
+        if kind == "INT":
+            self.shader.uniform_int(name, int(value))
+        elif kind == "FLOAT":
+            self.shader.uniform_float(name, float(value))
+        elif kind == "MAT4":
+            self.shader.uniform_float(name, mathutils.Matrix(np.asarray(value, dtype=np.float64).tolist()))
+        else:
+            self.shader.uniform_float(name, tuple(float(x) for x in np.ravel(value)))
+
+
+class _Mesh:
+    def __init__(self, attributes: dict, triangles: np.ndarray):
+        layout = gpu.types.GPUVertFormat()
+        arrays = {}
+        for name, values in attributes.items():
+            arrays[name] = np.ascontiguousarray(values, dtype=np.float32)
+            layout.attr_add(id=name, comp_type="F32", len=arrays[name].shape[1], fetch_mode="FLOAT")
+        self.vertex_count = len(next(iter(arrays.values())))
+        self.vertices = gpu.types.GPUVertBuf(layout, self.vertex_count)
+        for name, values in arrays.items():
+            self.vertices.attr_fill(name, values)
+        self.indices = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(triangles, dtype=np.uint32))
+        self.batches = {"TRIS": gpu.types.GPUBatch(type="TRIS", buf=self.vertices, elem=self.indices),
+                        "POINTS": gpu.types.GPUBatch(type="POINTS", buf=self.vertices)}
+
+
+class _Target:
+    """RGBA8 colour and a float depth buffer, as textures behind one framebuffer."""
+
+    def __init__(self, width: int, height: int):
+        self.size = (width, height)
+        self.colour = gpu.types.GPUTexture((width, height), format="RGBA8")
+        self.depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
+        self.framebuffer = gpu.types.GPUFrameBuffer(depth_slot=self.depth, color_slots=self.colour)
+        self.has_depth = True
+
+
+class _TextureTarget:
+    def __init__(self, texture):
+        self.size = (texture.width, texture.height)
+        self.framebuffer = gpu.types.GPUFrameBuffer(color_slots=texture)
+        self.has_depth = False
+
+
+class _CurrentFramebuffer:
+    """The framebuffer bound by the caller (a viewport), drawn into with the caller's viewport."""
+
+    has_depth = True
+
+
+CURRENT_FRAMEBUFFER = _CurrentFramebuffer()
+
+
+@contextlib.contextmanager
+def _bound(target):
+    """Bind an offscreen target with a viewport of its size; put back the caller's afterwards."""
+    if target is CURRENT_FRAMEBUFFER:
+        yield
+        return
+    viewport = gpu.state.viewport_get()
+    with target.framebuffer.bind():
+        gpu.state.viewport_set(0, 0, *target.size)
+        try:
+            yield
+        finally:
+            gpu.state.viewport_set(*viewport)
+
+
+class BlenderBackend(Backend):
+    name = "blender"
+
+    def __init__(self):
+        ensure_gpu()
+        self.max_texture_size = int(gpu.capabilities.max_texture_size_get())
+        self.max_texture_layers = int(gpu.capabilities.max_texture_layers_get())
+        self._readback = None
+        self._point_batches = {}  # texel count -> POINTS batch for the read-back copy
+        self._last_target = None  # finish() reads a pixel of it
+
+    def program(self, name):
+        return _Program(PROGRAMS[name])
+
+    def texture(self, data, format, layered=False):
+        data = np.asarray(data)
+        if layered:
+            layers, height, width = data.shape[:3]
+            size, extra = (width, height), {"layers": layers}
+        else:
+            height, width = data.shape[:2]
+            size, extra = (width, height), {}
+        if format == "RGBA32UI":
+            # Blender takes only FLOAT data at creation; the one integer texture (the cache)
+            # starts as zeros and is written by bake draws.
+            if data.any():
+                raise ValueError("Blender backend: an RGBA32UI texture can only start as zeros")
+            texture = gpu.types.GPUTexture(size, format="RGBA32UI", **extra)
+            texture.clear(format="UINT", value=(0, 0, 0, 0))
+            return texture
+        flat = np.ascontiguousarray(data, dtype=np.float32).ravel()
+        return gpu.types.GPUTexture(size, format=format, data=gpu.types.Buffer("FLOAT", flat.size, flat), **extra)
+
+    def update_texture(self, texture, data):
+        # No partial uploads in bpy: a new texture of the same size replaces the old one.
+        return self.texture(data, texture.format)
+
+    def mesh(self, attributes, triangles):
+        return _Mesh(attributes, triangles)
+
+    def target(self, width, height):
+        return _Target(width, height)
+
+    def texture_target(self, texture):
+        return _TextureTarget(texture)
+
+    def clear(self, target, colour=(0.0, 0.0, 0.0, 1.0)):
+        with _bound(target):
+            framebuffer = gpu.state.active_framebuffer_get()
+            if target.has_depth:
+                framebuffer.clear(color=tuple(colour), depth=1.0)
+            else:
+                framebuffer.clear(color=tuple(colour))
+
+    def draw(self, program, mesh, primitive, instances, target, textures, uniforms, depth=True):
+        if instances <= 0:
+            return
+        self._last_target = target
+        with _bound(target):
+            gpu.state.depth_test_set("LESS_EQUAL" if depth else "NONE")
+            gpu.state.depth_mask_set(bool(depth))
+            gpu.state.face_culling_set("NONE")
+            gpu.state.blend_set("NONE")
+            gpu.state.program_point_size_set(primitive == "POINTS")
+            shader = program.shader
+            shader.bind()
+            for name in program.samplers:
+                shader.uniform_sampler(name, textures[name])
+            for name, value in uniforms.items():
+                program.set_uniform(name, value)
+            mesh.batches[primitive].draw_instanced(shader, instance_start=0, instance_count=int(instances))
+            gpu.state.program_point_size_set(False)
+
+    def read_pixels(self, target):
+        width, height = target.size
+        with _bound(target):
+            pixels = gpu.state.active_framebuffer_get().read_color(0, 0, width, height, 4, 0, "UBYTE")
+        return _buffer_array(pixels, (height, width, 4)).astype(np.uint8)[::-1].copy()
+
+    def read_texture(self, texture):
+        height, width = texture.height, texture.width
+        if texture.format != "RGBA32UI":
+            return _buffer_array(texture.read(), (height, width, 4)).astype(np.float32)
+        low, high = self._copy_to_float_halves(texture)
+        return low.astype(np.uint32) | (high.astype(np.uint32) << 16)
+
+    def _copy_to_float_halves(self, texture):
+        if self._readback is None:
+            self._readback = _Program(_READBACK)
+        size = (texture.width, texture.height)
+        halves = [gpu.types.GPUTexture(size, format="RGBA32F") for _ in range(2)]
+        framebuffer = gpu.types.GPUFrameBuffer(color_slots=halves)
+        count = size[0] * size[1]
+        if count not in self._point_batches:
+            layout = gpu.types.GPUVertFormat()
+            layout.attr_add(id="a_unused", comp_type="F32", len=1, fetch_mode="FLOAT")
+            vertices = gpu.types.GPUVertBuf(layout, count)
+            vertices.attr_fill("a_unused", np.zeros(count, dtype=np.float32))
+            self._point_batches[count] = gpu.types.GPUBatch(type="POINTS", buf=vertices)
+        viewport = gpu.state.viewport_get()
+        with framebuffer.bind():
+            gpu.state.viewport_set(0, 0, *size)
+            gpu.state.depth_test_set("NONE")
+            gpu.state.blend_set("NONE")
+            gpu.state.program_point_size_set(True)
+            self._readback.shader.bind()
+            self._readback.shader.uniform_sampler("u_source", texture)
+            self._point_batches[count].draw(self._readback.shader)
+            gpu.state.program_point_size_set(False)
+            gpu.state.viewport_set(*viewport)
+        return [_buffer_array(half.read(), (size[1], size[0], 4)) for half in halves]
+
+    def finish(self):
+        # The gpu module has no glFinish; reading a pixel back waits for the queued work.
+        if self._last_target is not None:
+            with _bound(self._last_target):
+                gpu.state.active_framebuffer_get().read_color(0, 0, 1, 1, 4, 0, "UBYTE")
+
+    def free(self, resource):
+        if isinstance(resource, _Target):
+            resource.framebuffer = resource.colour = resource.depth = None
+        elif isinstance(resource, _Mesh):
+            resource.batches = resource.vertices = resource.indices = None
+        # GPU objects are released when their last Python reference goes, so dropping ours is all.
+
+    def close(self):
+        self._readback = None
+        self._point_batches.clear()
+
+
+def _buffer_array(buffer, shape) -> np.ndarray:
+    """A gpu.types.Buffer as a numpy array of `shape`, in memory order.
+
+    np.asarray of a multi-dimensional Buffer is a scrambled view (its strides are reversed), so
+    flatten it in Fortran order, which walks the memory in order.
+    """
+    return np.asarray(buffer).ravel(order="F").reshape(shape)

@@ -73,9 +73,11 @@ def _restore_animation(anim, state):
         anim.action_slot = anim.action.slots.get(state["action_slot"])
     for name in _ANIM_FIELDS:
         setattr(anim, name, state[name])
-    for track, saved in zip(anim.nla_tracks, state["nla"]):
+    tracks = list(zip(anim.nla_tracks, state["nla"]))
+    for track, saved in sorted(tracks, key=lambda pair: pair[1]["is_solo"]):
+        track.is_solo = saved["is_solo"]  # clearing solo anywhere clears it everywhere: set it last
+    for track, saved in tracks:
         track.mute = saved["mute"]
-        track.is_solo = saved["is_solo"]
         for strip, (_, mute, influence) in zip(track.strips, saved["strips"]):
             strip.mute = mute
             strip.influence = influence

@@ -71,7 +71,7 @@ class Planner:
         next_use = None
         if future is None and self.needs_future:
             raise SpecError("policy 'opt': Planner.plan needs future=[next frames' states] (or use plan_timeline)")
-        if future is not None:
+        if future is not None and self.needs_future:
             demand = np.stack([self.demand(s) for s in future]) if future else None
             next_use = next_use_from(demand, self.table.key_count)
         return self._plan(states, next_use)
@@ -205,21 +205,28 @@ def plan_timeline(table: ActionTable, states_per_frame: list[AgentStates], capac
                   bake_budget: int | None = None, lookahead: int | None = None) -> list[FramePlan]:
     """Plan a whole known timeline; 'opt' sees every later frame (or only `lookahead` of them)."""
     runner = Planner(table, capacity, policy, planner, bytes_per_key, bake_budget)
+    if lookahead is not None:
+        if not runner.needs_future:
+            raise SpecError(f"lookahead: only policy 'opt' looks ahead, not '{policy}'")
+        if int(lookahead) != lookahead or lookahead < 0:
+            raise SpecError(f"lookahead: must be a whole number >= 0, got {lookahead}")
     if not runner.needs_future:
         return [runner._plan(states, None) for states in states_per_frame]
-    if lookahead is not None and (int(lookahead) != lookahead or lookahead < 0):
-        raise SpecError(f"lookahead: must be a whole number >= 0, got {lookahead}")
-    demand = np.stack([runner.demand(s) for s in states_per_frame]) if states_per_frame else None
-    # next_use[f]: frames from f to the next frame > f requiring each key, built backwards.
-    plans = [None] * len(states_per_frame)
-    after = np.full(table.key_count, NEVER, dtype=np.int64)  # absolute frame of next use after f
-    nexts = [None] * len(states_per_frame)
-    for f in range(len(states_per_frame) - 1, -1, -1):
-        nexts[f] = np.where(after == NEVER, NEVER, after - f)
-        after = np.where(demand[f], f, after)
+    demand = [np.flatnonzero(runner.demand(s)) for s in states_per_frame]
+    # Frames at which each key is required, and per key the next of them not yet passed.
+    uses: list[list[int]] = [[] for _ in range(table.key_count)]
+    for f, keys in enumerate(demand):
+        for k in keys.tolist():
+            uses[k].append(f)
+    upcoming = np.array([u[0] if u else NEVER for u in uses], dtype=np.int64)
+    position = [0] * table.key_count
+    plans = []
     for f, states in enumerate(states_per_frame):
-        next_use = nexts[f]
+        for k in demand[f].tolist():  # these keys' next use is now: move on to the one after
+            position[k] += 1
+            upcoming[k] = uses[k][position[k]] if position[k] < len(uses[k]) else NEVER
+        next_use = np.where(upcoming == NEVER, NEVER, upcoming - f)
         if lookahead is not None:
             next_use = np.where(next_use <= lookahead, next_use, NEVER)
-        plans[f] = runner._plan(states, next_use)
+        plans.append(runner._plan(states, next_use))
     return plans

@@ -175,3 +175,13 @@ def test_coherent_prefers_a_run_of_adjacent_bins_and_free_resident_keys():
     assert paper.plan(second).stats.skin_ops == 8  # keys 0, 1, 4, 5 again: bins 1 and 2 skinned
     plan = coherent.plan(second)
     assert plan.stats.cache_updates == 0 and plan.stats.skin_ops == 7
+
+
+def test_lookahead_belongs_to_opt_and_empty_timelines_plan_nothing():
+    table, frames = benchmark_crowd(agents=10, frames=2)
+    with pytest.raises(SpecError, match="^lookahead: only policy 'opt'"):
+        plan_timeline(table, frames, 4, "lru", lookahead=3)
+    assert plan_timeline(table, [], 4, "opt") == []
+    empty = table.states(np.zeros(0, dtype=np.int64), np.zeros(0))
+    plan = Planner(table, 4).plan(empty)
+    assert plan.stats.blended == plan.stats.skinned == plan.stats.cache_updates == 0

@@ -189,7 +189,7 @@ def build_mesh():
             for k, name in enumerate([f"upper_arm.{s}", f"forearm.{s}", f"hand.{s}"]):
                 w[:, bone[name]] = chain[:, k]
 
-        add(Part(c, r, X, 14), weigh_arm)
+        add(Part(c, r, X, 12), weigh_arm)
 
         # Hand: a flat mitten hanging from the wrist, palm facing the thigh, with a thumb.
         hp = np.array([(0.88, 0.022, 0.030), (0.85, 0.020, 0.042), (0.81, 0.019, 0.047), (0.77, 0.017, 0.044),
@@ -216,7 +216,7 @@ def build_mesh():
             for k, name in enumerate(names):
                 w[:, bone[name]] = chain[:, k]
 
-        add(Part(c, r, X, 14), weigh_leg)
+        add(Part(c, r, X, 12), weigh_leg)
 
         # Foot: heel to toe along -Y, flat on the ground.
         fp = np.array([(0.060, 0.032, 0.040), (0.02, 0.040, 0.052), (-0.04, 0.044, 0.042), (-0.10, 0.046, 0.030),

@@ -32,6 +32,12 @@ PLANNERS = ("paper", "coherent")
 
 
 class Planner:
+    """Plans frames in order for one cache: `plan(states)` per rendered frame, `reset()` to forget.
+
+    `bytes_per_key` (one baked mesh) only feeds `FrameStats.bytes_resident`. Policy 'opt' needs
+    the next frames' states: `plan(states, future=[...])`, or `plan_timeline` for a known timeline.
+    """
+
     def __init__(self, table: ActionTable, capacity: int, policy: str = "lru", planner: str = "paper",
                  bytes_per_key: int = 0, bake_budget: int | None = None):
         if int(capacity) != capacity or capacity < 0:
@@ -88,9 +94,11 @@ class Planner:
     def _plan(self, states: AgentStates, next_use) -> FramePlan:
         counts = self._counts(states)
         required = self._paper(counts) if self.planner == "paper" else self._coherent(counts)
-        in_use = np.zeros(len(self.table), dtype=bool)
-        in_use[states.action] = True
-        fill = np.flatnonzero(in_use[self.table.key_action])
+        fill = None
+        if self.cache.resident_count < self.capacity:  # empty slots: offer the actions in use
+            in_use = np.zeros(len(self.table), dtype=bool)
+            in_use[states.action] = True
+            fill = np.flatnonzero(in_use[self.table.key_action])
         update = self.cache.update(required, next_use, fill)
 
         slot_of = self.cache.slot_of

@@ -42,6 +42,17 @@ def load_spec(text: str) -> dict:
     return spec
 
 
+SPEC_FIELDS = ("actions", "cache_size", "policy", "planner", "bake_budget", "lookahead", "frames",
+               "agents", "seed", "frame_count", "fps", "speed_range")
+ACTION_FIELDS = ("name", "keyframes", "rate", "loop")
+
+
+def _known_fields(spec, fields, where=""):
+    unknown = sorted(set(spec) - set(fields))
+    if unknown:
+        raise SpecError(f"{where}{unknown[0]}: unknown field (known: {', '.join(fields)})")
+
+
 def parse_actions(spec) -> ActionTable:
     actions = spec.get("actions")
     if not isinstance(actions, list) or not actions:
@@ -51,6 +62,7 @@ def parse_actions(spec) -> ActionTable:
         where = f"actions[{i}]."
         if not isinstance(action, dict):
             raise SpecError(f"actions[{i}]: must be an object with \"name\" and \"keyframes\"")
+        _known_fields(action, ACTION_FIELDS, where)
         name = action.get("name", f"action {i}")
         keyframes = _number(action, "keyframes", int, 2, where=where)
         rate = _number(action, "rate", float, None, default=8.0, where=where)
@@ -112,6 +124,7 @@ def generated_states(table: ActionTable, spec) -> list[AgentStates]:
 
 def run_spec(spec: dict, timing: bool = False) -> dict:
     """Run a parsed spec; the result is the JSON that `simulate` prints."""
+    _known_fields(spec, SPEC_FIELDS)
     table = parse_actions(spec)
     capacity = _number(spec, "cache_size", int, 0)
     policy = spec.get("policy", "lru")

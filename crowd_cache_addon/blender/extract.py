@@ -20,6 +20,7 @@ import numpy as np
 from ..core.animation import Action, ActionTable
 from ..core.character import INFLUENCES, AnimationLibrary, Character, WeightReport
 from ..core.errors import CharacterError
+from ..core.texture import ROWS_PER_BONE, TextureLayout
 from . import sampling, snapshot
 
 LOOP_TOLERANCE = 1e-3  # first and last pose this close (matrix entries, translation / diagonal) loop
@@ -306,6 +307,8 @@ def extract(armature_obj, rate=8.0, actions=None, rates=None, progress=None):
         rig = Rig(armature_obj)
         character = rig.character()
         plans = rig.samplings(rate, actions, rates)
+        TextureLayout(max(len(p.frames) for p in plans), ROWS_PER_BONE * len(rig.bone_names),
+                      len(plans)).check()  # refuse before sampling what the GPU cannot hold
         sampled = []
         for i, plan in enumerate(plans):
             sampled.append(rig.sample(plan))

@@ -1,0 +1,94 @@
+"""Extraction of the four shared characters: counts, weights, spaces, actions and their sampling."""
+
+import numpy as np
+import pytest
+
+import bpy
+from conftest import asset
+from crowd_cache_addon import api
+from crowd_cache_addon.blender import extract
+from crowd_cache_addon.core.errors import LimitError
+from crowd_cache_addon.core.skinning import skin
+
+EXPECTED = {  # vertices, bones, actions (from ../shared/assets/README.md)
+    "RiggedSimple": (160, 2, ["Anim_0"]),
+    "RiggedFigure": (370, 19, ["Anim_0"]),
+    "CesiumMan": (3273, 19, ["Anim_0"]),
+    "RobotExpressive": (7214, 43, ["Dance", "Death", "Idle", "Jump", "No", "Punch", "Running", "Sitting",
+                                   "Standing", "ThumbsUp", "Walking", "WalkJump", "Wave", "Yes"]),
+}
+
+
+@pytest.fixture(scope="module", params=list(EXPECTED))
+def loaded(request):
+    character, library = api.load_character(str(asset(request.param)))
+    return request.param, character, library
+
+
+def test_counts_and_actions(loaded):
+    name, character, library = loaded
+    vertices, bones, actions = EXPECTED[name]
+    assert character.vertex_count == vertices  # the importer's bone display shape is left out
+    assert character.bone_count == bones == len(library.bone_names)
+    assert [a.name for a in library.actions] == actions
+    assert character.triangles.max() < vertices and character.triangles.dtype == np.uint32
+
+
+def test_weights_and_normals(loaded):
+    _, character, _ = loaded
+    assert np.abs(character.bone_weights.sum(axis=1) - 1).max() < 1e-6
+    assert (character.bone_weights >= 0).all() and character.bone_indices.max() < character.bone_count
+    assert np.abs(np.linalg.norm(character.normals, axis=1) - 1).max() < 1e-5
+    assert character.weights.vertices_unweighted == 0
+
+
+def test_positions_are_in_world_space(loaded):
+    """Deformed meshes: rest vertices where the file has them; rigid parts: where the current
+    pose puts them once skinned with it."""
+    _, character, _ = loaded
+    rig = extract.Rig(extract.find_armature(bpy.context.scene))
+    rig.character()
+    current = rig.pose(rig.armature.evaluated_get(bpy.context.evaluated_depsgraph_get()))
+    placed = skin(character, current)[0]
+    for part in rig.parts:
+        rows = slice(part.start, part.start + part.count)
+        world = np.array([part.object.matrix_world @ v.co for v in part.object.data.vertices])
+        got = character.positions[rows] if part.bone is None else placed[rows]
+        assert np.abs(got - world).max() < 1e-5 * character.diagonal, part.object.name
+
+
+def test_keyframes_are_regular_and_end_on_the_action_end(loaded):
+    _, _, library = loaded
+    rig = extract.Rig(extract.find_armature(bpy.context.scene))
+    for plan, action in zip(rig.samplings(8.0), library.actions):
+        start, end = plan.action.frame_range
+        assert plan.frames[0] == start and plan.frames[-1] == end
+        assert np.allclose(np.diff(plan.frames), (end - start) / (len(plan.frames) - 1))
+        assert action.keyframes == round(plan.duration * 8.0) + 1
+        assert action.duration == pytest.approx(plan.duration)
+
+
+LOOPS = {"RiggedSimple": {"Anim_0": True}, "RiggedFigure": {"Anim_0": False},
+         "CesiumMan": {}, "RobotExpressive": {"Death": False, "Sitting": False, "Standing": False,
+                                              "Idle": True, "Walking": True, "Running": True}}
+
+
+def test_loops_are_detected(loaded):
+    name, _, library = loaded
+    loops = {a.name: a.loop for a in library.actions}
+    assert {a: loops[a] for a in LOOPS[name]} == LOOPS[name]
+
+
+def test_rigid_parts_and_shape_keys():
+    character, library = api.load_character(str(asset("RobotExpressive")))
+    rig = extract.Rig(bpy.data.objects["RobotArmature"])
+    rig.character()
+    parts = {p.object.name: p for p in rig.parts}
+    assert len(parts) == 14 and sum(p.bone is not None for p in parts.values()) == 12
+    head = parts["Head"]
+    rows = slice(head.start, head.start + head.count)
+    assert (character.bone_indices[rows, 0] == library.bone_names.index("Head")).all()
+    assert (character.bone_weights[rows, 0] == 1).all()
+    assert any("shape keys" in w and "Head" in w for w in character.warnings)
+    with pytest.raises(LimitError, match="16668 keyframes.*16384"):  # refused before sampling
+        extract.extract(bpy.data.objects["RobotArmature"], rates={"*": 5000.0})

@@ -200,6 +200,8 @@ class BlenderBackend(Backend):
         return _TextureTarget(texture)
 
     def clear(self, target, colour=(0.0, 0.0, 0.0, 1.0)):
+        if target is CURRENT_FRAMEBUFFER:  # the viewport's picture is Blender's, never ours to clear
+            return
         with _bound(target):
             framebuffer = gpu.state.active_framebuffer_get()
             if target.has_depth:

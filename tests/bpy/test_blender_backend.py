@@ -1,0 +1,134 @@
+"""The crowd renderer on Blender's gpu module (headless): baked cache entries equal the CPU reference
+skinning, cache and skin modes draw the same picture, and so does the moderngl backend.
+
+The moderngl picture is drawn by this same file run as a script in a subprocess: a standalone
+moderngl context and Blender's gpu module must never share a process.
+"""
+
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+if __name__ != "__main__":
+    import pytest
+    from conftest import asset
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from crowd_cache_addon import api  # noqa: E402
+from crowd_cache_addon.core.crowd import scatter  # noqa: E402
+from crowd_cache_addon.core.planner import Planner  # noqa: E402
+from crowd_cache_addon.core.skinning import skin_keyframe  # noqa: E402
+from crowd_cache_addon.render.cache_layout import decode_entries  # noqa: E402
+from crowd_cache_addon.render.camera import frame_crowd  # noqa: E402
+from crowd_cache_addon.render.renderer import CrowdRenderer, reference_plan  # noqa: E402
+
+SIZE = (192, 160)
+PIXEL_TOLERANCE = 2  # of 255: rasterisation ties
+MOST_DIFFERING = 0.001  # share of pixels allowed beyond it
+
+
+def new_backend(name):
+    if name == "moderngl":
+        from crowd_cache_addon.render.moderngl_backend import ModernGLBackend
+
+        return ModernGLBackend()
+    from crowd_cache_addon.render.blender_backend import BlenderBackend
+
+    return BlenderBackend()
+
+
+def crowd_pictures(backend) -> dict:
+    """The demo crowd at a frame where some agents blend and some are skinned, drawn in cache and
+    skin mode; also returns how many agents blended."""
+    character, library = api.load_character("demo")
+    crowd = scatter(library.table, 96, seed=3, spacing=0.6 * character.diagonal)
+    planner = Planner(library.table, 20)
+    renderer = CrowdRenderer(backend, character, library, 20)
+    camera = frame_crowd(crowd.transforms, character.bounds(), SIZE[0] / SIZE[1], "above")
+    for seconds in (0.0, 0.3):  # warm the cache, then draw the second frame
+        states = crowd.states_at(library.table, seconds)
+        plan = planner.plan(states)
+        cache, _ = renderer.render(plan, crowd, camera, SIZE, mode="cache")
+    skin, _ = renderer.render(reference_plan(library, states, "skin"), crowd, camera, SIZE, mode="skin")
+    renderer.free()
+    return {"cache": cache, "skin": skin, "blended": plan.stats.blended, "skinned": plan.stats.skinned}
+
+
+def differing_share(a: np.ndarray, b: np.ndarray) -> float:
+    return float((np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=2) > PIXEL_TOLERANCE).mean())
+
+
+def coverage(picture: np.ndarray) -> float:
+    """Share of pixels that are not the background (the top-left pixel's colour)."""
+    return float((np.abs(picture.astype(np.int16) - picture[0, 0].astype(np.int16)).max(axis=2) > 8).mean())
+
+
+# -- tests -----------------------------------------------------------------------------------------
+
+if __name__ != "__main__":
+
+    @pytest.fixture(scope="module")
+    def backend():
+        backend = new_backend("blender")
+        yield backend
+        backend.close()
+
+    @pytest.fixture(scope="module")
+    def blender_pictures(backend):
+        return crowd_pictures(backend)
+
+    CHARACTERS = ["demo", "RiggedSimple", "RiggedFigure", "CesiumMan", "RobotExpressive"]
+
+    @pytest.mark.parametrize("name", CHARACTERS)
+    def test_baked_cache_entries_equal_reference_skinning(backend, name):
+        character, library = api.load_character("demo" if name == "demo" else str(asset(name)))
+        table = library.table
+        keys = np.arange(table.key_count, dtype=np.int32)
+        renderer = CrowdRenderer(backend, character, library, table.key_count)
+        crowd = scatter(table, 1, seed=0)
+        states = crowd.states_at(table, 0.0)
+        plan = reference_plan(library, states, "skin")
+        plan.bake_keys, plan.bake_slots = keys, keys[::-1].copy()  # every key, slots shuffled
+        renderer.render(plan, crowd, frame_crowd(crowd.transforms, character.bounds(), 1.0), (8, 8))
+        texels = renderer.cache_texels()
+        renderer.free()
+        worst_position, worst_normal = 0.0, 0.0
+        for key, slot in zip(plan.bake_keys, plan.bake_slots):  # a loop over keys, not vertices
+            positions, normals = decode_entries(renderer.cache_layout.slot_entries(texels, slot))
+            expected_positions, expected_normals = skin_keyframe(
+                character, library, table.key_action[key], table.key_keyframe[key])
+            worst_position = max(worst_position, float(np.abs(positions - expected_positions).max()))
+            worst_normal = max(worst_normal, float(np.abs(normals - expected_normals).max()))
+        assert worst_position <= 1e-5 * character.diagonal, (name, worst_position / character.diagonal)
+        assert worst_normal <= 2e-4, (name, worst_normal)  # 16-bit octahedral normals
+
+    def test_cache_and_skin_modes_draw_the_same_picture(blender_pictures):
+        pictures = blender_pictures
+        assert pictures["blended"] > 0 and pictures["skinned"] > 0, "the frame must use both paths"
+        assert coverage(pictures["skin"]) > 0.02, "the crowd should fill part of the picture"
+        assert differing_share(pictures["cache"], pictures["skin"]) <= MOST_DIFFERING
+
+    def test_blender_and_moderngl_backends_draw_the_same_picture(blender_pictures):
+        with tempfile.TemporaryDirectory(prefix="crowd-cache-moderngl-") as folder:
+            out = pathlib.Path(folder) / "pictures.npz"
+            done = subprocess.run([sys.executable, __file__, "moderngl", str(out)], cwd=ROOT,
+                                  capture_output=True, text=True, timeout=120)
+            assert done.returncode == 0, done.stderr[-3000:]
+            moderngl = dict(np.load(out))
+        assert int(moderngl["blended"]) == blender_pictures["blended"]
+        for mode in ("cache", "skin"):
+            assert coverage(moderngl[mode]) > 0.02
+            assert differing_share(moderngl[mode], blender_pictures[mode]) <= MOST_DIFFERING, mode
+
+
+if __name__ == "__main__":  # the other backend's pictures, in a process of their own
+    backend_name, out_path = sys.argv[1], sys.argv[2]
+    backend = new_backend(backend_name)
+    np.savez(out_path, **crowd_pictures(backend))
+    backend.close()

@@ -74,7 +74,6 @@ _DRAW_UNIFORMS = (
     ("u_light", "VEC4"),  # xyz: unit direction towards the key light, world space
     ("u_colour_mode", "INT"),
     ("u_instance_offset", "INT"),  # first entry of u_instances this draw uses
-    ("u_vertex_count", "INT"),
 )
 _DRAW_VARYINGS = (Varying("v_normal", "VEC3"), Varying("v_colour", "VEC3", "flat"))
 _DRAW_OUTPUTS = (("frag_colour", "VEC4"),)
@@ -114,7 +113,7 @@ PROGRAMS = {
             fragment=_DRAW_FRAGMENT,
             samplers=(("u_cache", "UINT_2D"), ("u_agents", "FLOAT_2D"),
                       ("u_instances", "FLOAT_2D")),
-            uniforms=_DRAW_UNIFORMS,
+            uniforms=_DRAW_UNIFORMS + (("u_vertex_count", "INT"),),
             inputs=(),  # everything comes from the cache, addressed by gl_VertexID
             varyings=_DRAW_VARYINGS,
             outputs=_DRAW_OUTPUTS,

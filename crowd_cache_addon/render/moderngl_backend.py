@@ -1,0 +1,176 @@
+"""The moderngl backend: a standalone headless OpenGL context (EGL), for the command line, tests and
+benchmarks without Blender. Never use it in a process that also draws with Blender's gpu module.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.errors import GPUUnavailableError
+from .backend import Backend
+from .interface import PROGRAMS
+from .shader_source import glsl_sources
+
+_DTYPES = {"RGBA32F": ("f4", np.float32), "RGBA32UI": ("u4", np.uint32)}
+
+
+class _Mesh:
+    def __init__(self, ctx, attributes, triangles):
+        self.ctx = ctx
+        self.buffers = {name: ctx.buffer(np.ascontiguousarray(a, dtype=np.float32).tobytes())
+                        for name, a in attributes.items()}
+        self.components = {name: a.shape[1] for name, a in attributes.items()}
+        self.index = ctx.buffer(np.ascontiguousarray(triangles, dtype=np.uint32).tobytes())
+        self.vertex_count = len(next(iter(attributes.values())))
+        self.vertex_arrays = {}  # (program, primitive) -> VertexArray, built on first draw
+
+    def vertex_array(self, program, primitive):
+        key = (id(program), primitive)
+        if key not in self.vertex_arrays:
+            content = [(self.buffers[name], f"{self.components[name]}f", name)
+                       for name in self.buffers if name in program]
+            index = self.index if primitive == "TRIS" else None
+            self.vertex_arrays[key] = self.ctx.vertex_array(program, content, index_buffer=index,
+                                                            index_element_size=4)
+        return self.vertex_arrays[key]
+
+    def release(self):
+        for vao in self.vertex_arrays.values():
+            vao.release()
+        for buffer in (*self.buffers.values(), self.index):
+            buffer.release()
+
+
+class _Program:
+    def __init__(self, ctx, spec):
+        vertex, fragment = glsl_sources(spec)
+        self.gl = ctx.program(vertex_shader=vertex, fragment_shader=fragment)
+        self.spec = spec
+
+    def release(self):
+        self.gl.release()
+
+
+class _Target:
+    def __init__(self, ctx, width, height):
+        self.colour = ctx.renderbuffer((width, height), 4)
+        self.depth = ctx.depth_renderbuffer((width, height))
+        self.framebuffer = ctx.framebuffer([self.colour], self.depth)
+        self.size = (width, height)
+
+    def release(self):
+        for thing in (self.framebuffer, self.colour, self.depth):
+            thing.release()
+
+
+class ModernGLBackend(Backend):
+    name = "moderngl"
+
+    def __init__(self, ctx=None):
+        import moderngl
+
+        self._mgl = moderngl
+        if ctx is None:
+            try:
+                ctx = moderngl.create_standalone_context(backend="egl", require=430)
+            except Exception as error:  # the driver's own words, on one line
+                message = " ".join(str(error).split())
+                raise GPUUnavailableError(f"moderngl: no OpenGL 4.3 context through EGL ({message})") from None
+            self._owns_context = True
+        else:
+            self._owns_context = False
+        self.ctx = ctx
+        self.max_texture_size = int(ctx.info["GL_MAX_TEXTURE_SIZE"])
+        self.max_texture_layers = int(ctx.info["GL_MAX_ARRAY_TEXTURE_LAYERS"])
+        self._query = None
+
+    def program(self, name):
+        return _Program(self.ctx, PROGRAMS[name])
+
+    def texture(self, data, format, layered=False):
+        components, dtype = _DTYPES[format]
+        data = np.ascontiguousarray(data, dtype=dtype)
+        if layered:
+            layers, height, width = data.shape[:3]
+            texture = self.ctx.texture_array((width, height, layers), 4, data.tobytes(), dtype=components)
+        else:
+            height, width = data.shape[:2]
+            texture = self.ctx.texture((width, height), 4, data.tobytes(), dtype=components)
+        # Only texelFetch reads these; nearest filtering keeps integer textures complete.
+        texture.filter = (self._mgl.NEAREST, self._mgl.NEAREST)
+        return texture
+
+    def update_texture(self, texture, data):
+        texture.write(np.ascontiguousarray(data, dtype=np.uint32 if texture.dtype == "u4" else np.float32))
+        return texture
+
+    def mesh(self, attributes, triangles):
+        return _Mesh(self.ctx, attributes, triangles)
+
+    def target(self, width, height):
+        return _Target(self.ctx, width, height)
+
+    def texture_target(self, texture):
+        return self.ctx.framebuffer([texture])
+
+    def clear(self, target, colour=(0.0, 0.0, 0.0, 1.0)):
+        framebuffer = target.framebuffer if isinstance(target, _Target) else target
+        framebuffer.use()
+        framebuffer.clear(*colour, depth=1.0)
+
+    def draw(self, program, mesh, primitive, instances, target, textures, uniforms, depth=True):
+        if instances <= 0:
+            return
+        framebuffer = target.framebuffer if isinstance(target, _Target) else target
+        framebuffer.use()
+        self.ctx.viewport = (0, 0, *framebuffer.size)
+        mgl = self._mgl
+        self.ctx.disable(mgl.CULL_FACE | mgl.BLEND)
+        self.ctx.enable_only(mgl.DEPTH_TEST | mgl.PROGRAM_POINT_SIZE if depth else mgl.PROGRAM_POINT_SIZE)
+        for binding, (name, _kind) in enumerate(program.spec.samplers):
+            textures[name].use(location=binding)  # the GLSL declares layout(binding = position)
+        gl = program.gl
+        for name, value in uniforms.items():
+            if name in gl:
+                member = gl[name]
+                if isinstance(value, np.ndarray) and value.shape == (4, 4):
+                    member.write(np.ascontiguousarray(value.T, dtype=np.float32).tobytes())
+                elif isinstance(value, np.ndarray) or isinstance(value, (tuple, list)):
+                    member.value = tuple(float(x) for x in np.ravel(value))
+                else:
+                    member.value = value
+        mode = mgl.TRIANGLES if primitive == "TRIS" else mgl.POINTS
+        mesh.vertex_array(gl, primitive).render(mode, instances=instances)
+
+    def read_pixels(self, target):
+        width, height = target.size
+        raw = target.framebuffer.read(components=4, alignment=1)
+        return np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1].copy()
+
+    def read_texture(self, texture):
+        dtype = np.uint32 if texture.dtype == "u4" else np.float32
+        raw = texture.read(alignment=1)
+        return np.frombuffer(raw, dtype=dtype).reshape(texture.height, texture.width, 4).copy()
+
+    def finish(self):
+        self.ctx.finish()
+
+    def gpu_timer_begin(self):
+        if self._query is None:
+            self._query = self.ctx.query(time=True)
+        self._query.__enter__()
+
+    def gpu_timer_end(self):
+        self._query.__exit__(None, None, None)
+        elapsed = self._query.elapsed  # nanoseconds in a 32-bit result; all ones: no result
+        return None if elapsed >= 0xFFFFFFFF else elapsed / 1e6
+
+    def free(self, resource):
+        if resource is not None:
+            resource.release()
+
+    def close(self):
+        if self._owns_context and self.ctx is not None:
+            self.ctx.release()
+        self.ctx = None
+

@@ -1,0 +1,147 @@
+"""The crowd renderer on real OpenGL (llvmpipe through EGL): baked cache entries against the CPU
+reference skinning, and the modes' pictures against each other."""
+
+import numpy as np
+import pytest
+
+from conftest import asset
+from gl_support import backend, synthetic_character  # noqa: F401 (backend is a fixture)
+from crowd_cache_addon.core.crowd import scatter
+from crowd_cache_addon.core.errors import LimitError, SpecError
+from crowd_cache_addon.core.planner import Planner
+from crowd_cache_addon.core.skinning import skin_keyframe
+from crowd_cache_addon.render import interface, shader_source
+from crowd_cache_addon.render.cache_layout import (BYTES_PER_ENTRY, cache_layout, decode_entries,
+                                                   pack_normals)
+from crowd_cache_addon.render.camera import frame_crowd
+from crowd_cache_addon.render.renderer import CrowdRenderer, reference_plan
+
+SIZE = (128, 96)
+
+
+def differing_fraction(a, b, threshold=2):
+    return float((np.abs(a.astype(int) - b.astype(int)).max(axis=2) > threshold).mean())
+
+
+@pytest.fixture(scope="module")
+def synthetic():
+    return synthetic_character()
+
+
+def test_every_program_compiles_and_uses_what_it_declares(backend):
+    for spec in interface.PROGRAMS.values():
+        program = backend.program(spec.name)
+        backend.free(program)
+        bodies = shader_source.library_source(spec.vertex + spec.fragment)
+        for name, _ in spec.samplers + spec.uniforms + spec.inputs + spec.outputs:
+            assert name in bodies, f"{spec.name}: {name} is declared but no shader uses it"
+
+
+def bake_every_key(backend, character, library):
+    """A renderer whose cache holds every key, baked by one frame's plan."""
+    table = library.table
+    renderer = CrowdRenderer(backend, character, library, table.key_count)
+    crowd = scatter(table, max(8, len(table)), seed=3)
+    crowd.action = (np.arange(len(crowd)) % len(table)).astype(np.int32)  # every action in use
+    plan = Planner(table, table.key_count).plan(crowd.states_at(table, 0.0))
+    assert sorted(plan.bake_keys) == list(range(table.key_count))  # empty slots take every key
+    renderer.target(*SIZE)
+    renderer.draw(plan, crowd, frame_crowd(crowd.transforms, character.bounds(), 4 / 3), "cache")
+    return renderer, plan
+
+
+def check_cache_against_reference(backend, character, library):
+    renderer, plan = bake_every_key(backend, character, library)
+    table = library.table
+    texels = renderer.cache_texels()
+    worst_position = worst_normal = 0.0
+    for key, slot in zip(plan.bake_keys, plan.bake_slots):
+        entries = renderer.cache_layout.slot_entries(texels, slot)
+        positions, normals = decode_entries(entries)
+        ref_p, ref_n = skin_keyframe(character, library, table.key_action[key], table.key_keyframe[key])
+        worst_position = max(worst_position, float(np.abs(positions - ref_p).max()))
+        worst_normal = max(worst_normal, float(np.abs(normals - ref_n).max()))
+        # The GPU packs normals with the same bits as the numpy twin (one step of rounding apart).
+        gpu_halves = entries[:, 3:4].view(np.int16).astype(int)
+        cpu_halves = pack_normals(ref_n)[:, None].view(np.int16).astype(int)
+        assert np.abs(gpu_halves - cpu_halves).max() <= 1
+    renderer.free()
+    assert worst_position <= 1e-5 * character.diagonal
+    assert worst_normal <= 2e-4  # 16-bit octahedral quantisation
+
+
+def test_baked_cache_equals_cpu_reference(backend, synthetic):
+    check_cache_against_reference(backend, *synthetic)
+
+
+@pytest.mark.parametrize("name", ["demo", "RiggedSimple", "RiggedFigure", "CesiumMan", "RobotExpressive"])
+def test_baked_cache_equals_cpu_reference_on_real_characters(backend, name):
+    from crowd_cache_addon import api  # bpy only to read the file; no Blender GPU use here
+
+    character, library = api.load_character("demo" if name == "demo" else str(asset(name)))
+    check_cache_against_reference(backend, character, library)
+
+
+def test_cache_skin_and_baked_give_the_same_picture(backend, synthetic):
+    character, library = synthetic
+    table = library.table
+    renderer = CrowdRenderer(backend, character, library, 5)
+    planner = Planner(table, 5)
+    crowd = scatter(table, 49, seed=7, spacing=0.8)
+    camera = frame_crowd(crowd.transforms, character.bounds(), SIZE[0] / SIZE[1], "eye")
+    blended = 0
+    for frame in range(4):
+        states = crowd.states_at(table, frame / 24)
+        plan = planner.plan(states)
+        blended += plan.stats.blended
+        cached, _ = renderer.render(plan, crowd, camera, SIZE, "cache")
+        skinned, _ = renderer.render(reference_plan(library, states, "skin"), crowd, camera, SIZE, "skin")
+        baked, _ = renderer.render(reference_plan(library, states, "baked"), crowd, camera, SIZE, "baked")
+        assert differing_fraction(cached, skinned) <= 0.001
+        assert differing_fraction(baked, skinned) <= 0.001
+    assert 0 < blended < 4 * len(crowd)  # both draws took part
+    # The rest pose is a different picture: the comparison above can fail.
+    static, _ = renderer.render(reference_plan(library, states, "static"), crowd, camera, SIZE, "static")
+    assert differing_fraction(static, skinned) > 0.01
+    assert (skinned[..., :3] != skinned[0, 0, :3]).any(axis=2).mean() > 0.05  # agents are in view
+    renderer.free()
+
+
+def test_colour_by_state_tells_blended_from_skinned(backend, synthetic):
+    character, library = synthetic
+    table = library.table
+    crowd = scatter(table, 4, seed=1)
+    states = crowd.states_at(table, 0.0)
+    renderer = CrowdRenderer(backend, character, library, table.key_count)
+    camera = frame_crowd(crowd.transforms, character.bounds(), 1.0)
+    baked, _ = renderer.render(reference_plan(library, states, "baked"), crowd, camera, (64, 64), "baked", "state")
+    skinned, _ = renderer.render(reference_plan(library, states, "skin"), crowd, camera, (64, 64), "skin", "state")
+    assert differing_fraction(baked, skinned, 20) > 0.05
+    renderer.free()
+
+
+def test_cache_bytes_and_limits(backend, synthetic):
+    character, library = synthetic
+    layout = cache_layout(2100, 128, 16384)
+    assert layout.bytes_per_slot == 2100 * BYTES_PER_ENTRY
+    assert layout.nbytes / 2 ** 20 == pytest.approx(4.10, abs=0.01)  # the paper's 128 x 2,100 case
+    # One slot more than a 16 x 16 texture can hold is refused, quoting both numbers.
+    with pytest.raises(LimitError, match=r"17 texel rows, over the GPU limit of 16"):
+        cache_layout(16, 17, 16)
+    with pytest.raises(SpecError):
+        CrowdRenderer(backend, character, library, -1)
+
+
+def test_free_releases_and_draws_again(backend, synthetic):
+    character, library = synthetic
+    table = library.table
+    crowd = scatter(table, 4, seed=2)
+    plan = reference_plan(library, crowd.states_at(table, 0.5), "skin")
+    renderer = CrowdRenderer(backend, character, library, 4)
+    camera = frame_crowd(crowd.transforms, character.bounds(), 1.0)
+    first, _ = renderer.render(plan, crowd, camera, (48, 48), "skin")
+    renderer.free()
+    assert not renderer._resources and not renderer._programs
+    again, _ = renderer.render(plan, crowd, camera, (48, 48), "skin")
+    assert np.array_equal(first, again)
+    renderer.free()

@@ -54,7 +54,8 @@ class Planner:
         self.planner = planner
         self.bytes_per_key = int(bytes_per_key)
         self.bake_budget = None if bake_budget is None else int(bake_budget)
-        self.cache = KeyframeCache(self.capacity, table.key_count, policy)
+        # Slots beyond the number of keys could never be used: do not allocate them.
+        self.cache = KeyframeCache(min(self.capacity, table.key_count), table.key_count, policy)
         # Keys of each bin, for the greedy walk.
         bins = np.arange(table.bin_count)
         bin_action = np.repeat(np.arange(len(table)), table.keyframe_counts - 1)
@@ -95,7 +96,7 @@ class Planner:
         counts = self._counts(states)
         required = self._paper(counts) if self.planner == "paper" else self._coherent(counts)
         fill = None
-        if self.cache.resident_count < self.capacity:  # empty slots: offer the actions in use
+        if self.cache.resident_count < self.cache.capacity:  # empty slots: offer the actions in use
             in_use = np.zeros(len(self.table), dtype=bool)
             in_use[states.action] = True
             fill = np.flatnonzero(in_use[self.table.key_action])

@@ -6,6 +6,7 @@ Format: docs/simulate.md. Every malformed field raises SpecError naming the fiel
 from __future__ import annotations
 
 import json
+import math
 import time
 
 import numpy as np
@@ -23,8 +24,8 @@ def _number(spec, field, kind=float, minimum=None, default=None, where=""):
             return default
         raise SpecError(f"{name}: missing")
     value = spec[field]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise SpecError(f"{name}: must be a number, got {json.dumps(value)}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise SpecError(f"{name}: must be a finite number, got {json.dumps(value)[:40]}")
     if kind is int and int(value) != value:
         raise SpecError(f"{name}: must be a whole number, got {value}")
     if minimum is not None and value < minimum:
@@ -88,14 +89,14 @@ def explicit_states(table: ActionTable, frames) -> list[AgentStates]:
         except (TypeError, ValueError):
             raise SpecError(f"frames[{f}].agents: every agent must be [action_index, position] numbers")
         action, position = pairs[:, 0], pairs[:, 1]
-        bad = ~np.isfinite(pairs).all(axis=1) | (action != np.round(action)) | (action < 0) | (action >= len(table))
+        bad = ~np.isfinite(action) | (action != np.round(action)) | (action < 0) | (action >= len(table))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise SpecError(f"frames[{f}].agents[{i}]: action index must be a whole number in 0..{len(table) - 1}, "
                             f"got {agents[i][0]}")
         action = action.astype(np.int64)
         last = table.keyframe_counts[action] - 1
-        bad = (position < 0) | (position > last)
+        bad = ~(position >= 0) | ~(position <= last)  # also catches NaN and infinities
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             a = table.actions[action[i]]

@@ -67,6 +67,9 @@ def test_bad_input_exits_2_with_one_line_naming_the_field(text, field):
 
 @pytest.mark.parametrize("spec, field", [
     ({}, "actions: "),
+    ({"actions": [{"name": "w", "keyframes": 3}], "cache_size": 10**400, "frames": []}, "cache_size: must be a finite"),
+    ({"actions": [{"name": "w", "keyframes": 3}], "cache_size": 2, "frames": [{"agents": [[0, float("inf")]]}]},
+     "frames[0].agents[0]: position inf is outside action 'w'"),
     ({"actions": [{"name": "w", "keyframes": 3}], "cache_size": 2, "polcy": "lru", "frames": []},
      "polcy: unknown field"),
     ({"actions": [{"name": "w", "frames": 3}], "cache_size": 2, "frames": []}, "actions[0].frames: unknown field"),

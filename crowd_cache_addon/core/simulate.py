@@ -17,6 +17,13 @@ from .errors import SpecError
 from .planner import plan_timeline
 
 
+def _finite(value) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer beyond any float
+        return False
+
+
 def _number(spec, field, kind=float, minimum=None, default=None, where=""):
     name = f"{where}{field}"
     if field not in spec:
@@ -24,7 +31,7 @@ def _number(spec, field, kind=float, minimum=None, default=None, where=""):
             return default
         raise SpecError(f"{name}: missing")
     value = spec[field]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite(value):
         raise SpecError(f"{name}: must be a finite number, got {json.dumps(value)[:40]}")
     if kind is int and int(value) != value:
         raise SpecError(f"{name}: must be a whole number, got {value}")

@@ -1,1 +1,19 @@
 """The renderer: shader assembly, one resource description for both backends, the GPU resource owner."""
+
+BACKENDS = ("moderngl", "blender")
+
+
+def make_backend(name: str):
+    """A backend by name; each is imported only when chosen (moderngl and Blender's gpu module
+    must never draw in the same process)."""
+    from ..core.errors import SpecError
+
+    if name == "moderngl":
+        from .moderngl_backend import ModernGLBackend
+
+        return ModernGLBackend()
+    if name == "blender":
+        from .blender_backend import BlenderBackend
+
+        return BlenderBackend()
+    raise SpecError(f"backend: unknown '{name}', choose one of {', '.join(BACKENDS)}")

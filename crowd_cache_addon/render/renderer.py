@@ -212,8 +212,9 @@ class CrowdRenderer:
         return self._cache("baked", layout)[0]
 
     def draw(self, plan: FramePlan, crowd, camera, mode: str = "cache", colour_mode: str = "plain",
-             target=None, timed: bool = False) -> DrawTiming:
-        """Execute one frame's plan into `target` (None: the renderer's own last target)."""
+             target=None, timed: bool = False, clear: bool = True) -> DrawTiming:
+        """Execute one frame's plan into `target` (None: the renderer's own last target).
+        clear=False draws over what the target holds (a viewport's own framebuffer)."""
         if mode not in MODES:
             raise SpecError(f"mode: unknown '{mode}', choose one of {', '.join(MODES)}")
         if colour_mode not in COLOUR_MODES:
@@ -255,7 +256,8 @@ class CrowdRenderer:
             data[:, 1, 1] = plan.slot1[order]
         instances = self._upload("instances", _row_texture(data, _rows(max(len(order), 1), INSTANCE_TEXELS)))
 
-        backend.clear(target, BACKGROUND)
+        if clear:
+            backend.clear(target, BACKGROUND)
         uniforms = {"u_view_projection": camera.view_projection, "u_light": camera.light,
                     "u_colour_mode": COLOUR_MODES[colour_mode],
                     "u_vertex_count": self.character.vertex_count}

@@ -93,7 +93,7 @@ def explicit_states(table: ActionTable, frames) -> list[AgentStates]:
             raise SpecError(f"frames[{f}].agents: must be a list of [action_index, position]")
         try:
             pairs = np.array(agents, dtype=np.float64).reshape(len(agents), 2)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise SpecError(f"frames[{f}].agents: every agent must be [action_index, position] numbers")
         action, position = pairs[:, 0], pairs[:, 1]
         bad = ~np.isfinite(action) | (action != np.round(action)) | (action < 0) | (action >= len(table))

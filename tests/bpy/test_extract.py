@@ -92,3 +92,15 @@ def test_rigid_parts_and_shape_keys():
     assert any("shape keys" in w and "Head" in w for w in character.warnings)
     with pytest.raises(LimitError, match="16668 keyframes.*16384"):  # refused before sampling
         extract.extract(bpy.data.objects["RobotArmature"], rates={"*": 5000.0})
+
+
+def test_fbx_goes_through_blenders_importer(tmp_path):
+    """A small rig written with Blender's FBX exporter reads back and verifies."""
+    import fixtures_broken as fx
+
+    fx.empty_file()
+    fx.rig()
+    path = str(tmp_path / "rig.fbx")
+    assert bpy.ops.export_scene.fbx(filepath=path, bake_anim=True) == {"FINISHED"}
+    report = api.verify_character(path)
+    assert report["passed"] and report["vertices"] == 24 and len(report["actions"]) == 1

@@ -1,0 +1,110 @@
+"""Drawing a crowd inside Blender's 3D viewport: what the add-on's SpaceView3D draw handler calls.
+
+`draw_crowd` draws one planned frame into the framebuffer Blender has bound (POST_VIEW), depth
+tested against the scene, with the region's own view and projection, and leaves the GPU state as
+it found it. It never raises: a draw callback that raises is printed by Blender on every redraw,
+so problems come back as a one-line reason for the panel instead.
+
+A plan is shared by every redraw and viewport of a scene frame: its keys are baked on the first
+draw of that plan only, later draws of the same plan blend from the cache as it stands.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import weakref
+
+import numpy as np
+
+from ..core.errors import CrowdCacheError
+from .camera import Camera
+
+_backend = None
+_last_plan = weakref.WeakKeyDictionary()  # renderer -> the plan whose keys it baked last
+_NO_KEYS = np.zeros(0, dtype=np.int32)
+
+
+def blender_backend():
+    """The one Blender backend of this session, made (and the GPU initialised) on first use."""
+    global _backend
+    if _backend is None:
+        from .blender_backend import BlenderBackend
+
+        _backend = BlenderBackend()
+    return _backend
+
+
+def new_renderer(character, library, capacity: int):
+    """A CrowdRenderer for one crowd on the Blender backend; GPU resources come on its first draw
+    and go with its free()."""
+    from .renderer import CrowdRenderer
+
+    return CrowdRenderer(blender_backend(), character, library, capacity)
+
+
+def region_camera(region_data) -> Camera:
+    """The view and projection of a 3D viewport region (bpy.types.RegionView3D)."""
+    return Camera(view=np.array(region_data.view_matrix, dtype=np.float32),
+                  projection=np.array(region_data.window_matrix, dtype=np.float32))
+
+
+def draw_crowd(renderer, plan, crowd, mode: str = "cache", colour_mode: str = "plain",
+               camera: Camera | None = None) -> str | None:
+    """Draw a crowd's planned frame into the bound framebuffer; None when drawn, else why not.
+
+    camera: None takes the current region's matrices (bpy.context.region_data), as in a draw
+    handler; offscreen callers (tests, documentation pictures) pass their own.
+    """
+    import gpu
+
+    from .blender_backend import CURRENT_FRAMEBUFFER
+
+    try:
+        saved = _saved_state(gpu)
+    except Exception as error:  # no GPU here at all
+        return _reason(error)
+    try:
+        if camera is None:
+            import bpy
+
+            region_data = bpy.context.region_data
+            if region_data is None:
+                return "viewport: no 3D view region to draw in"
+            camera = region_camera(region_data)
+        if _last_plan.get(renderer) is plan:  # another redraw of the same frame: already baked
+            plan = dataclasses.replace(plan, bake_keys=_NO_KEYS, bake_slots=_NO_KEYS)
+        else:
+            _last_plan[renderer] = plan
+        renderer.draw(plan, crowd, camera, mode=mode, colour_mode=colour_mode,
+                      target=CURRENT_FRAMEBUFFER)
+        return None
+    except Exception as error:
+        with contextlib.suppress(TypeError):  # not a renderer at all
+            _last_plan.pop(renderer, None)
+        return _reason(error)
+    finally:
+        _restore_state(gpu, saved)
+
+
+def _reason(error: Exception) -> str:
+    if isinstance(error, CrowdCacheError):
+        return str(error)
+    text = " ".join(str(error).split())
+    return f"crowd drawing failed: {type(error).__name__}: {text}"
+
+
+def _saved_state(gpu) -> dict:
+    return {"blend": gpu.state.blend_get(), "depth_test": gpu.state.depth_test_get(),
+            "depth_mask": gpu.state.depth_mask_get(), "viewport": gpu.state.viewport_get()}
+
+
+def _restore_state(gpu, saved: dict):
+    gpu.state.blend_set(saved["blend"])
+    gpu.state.depth_test_set(saved["depth_test"])
+    gpu.state.depth_mask_set(saved["depth_mask"])
+    gpu.state.viewport_set(*saved["viewport"])
+    # No getters exist for these: put back Blender's defaults, which draw callbacks start from.
+    gpu.state.face_culling_set("NONE")
+    gpu.state.program_point_size_set(False)
+    gpu.state.point_size_set(1.0)

@@ -77,7 +77,7 @@ def draw_crowd(renderer, plan, crowd, mode: str = "cache", colour_mode: str = "p
         else:
             _last_plan[renderer] = plan
         renderer.draw(plan, crowd, camera, mode=mode, colour_mode=colour_mode,
-                      target=CURRENT_FRAMEBUFFER)
+                      target=CURRENT_FRAMEBUFFER, clear=False)
         return None
     except Exception as error:
         with contextlib.suppress(TypeError):  # not a renderer at all

@@ -21,6 +21,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from crowd_cache_addon import api  # noqa: E402
+from crowd_cache_addon.render import make_backend  # noqa: E402
 from crowd_cache_addon.core.crowd import scatter  # noqa: E402
 from crowd_cache_addon.core.planner import Planner  # noqa: E402
 from crowd_cache_addon.core.skinning import skin_keyframe  # noqa: E402
@@ -31,16 +32,6 @@ from crowd_cache_addon.render.renderer import CrowdRenderer, reference_plan  # n
 SIZE = (192, 160)
 PIXEL_TOLERANCE = 2  # of 255: rasterisation ties
 MOST_DIFFERING = 0.001  # share of pixels allowed beyond it
-
-
-def new_backend(name):
-    if name == "moderngl":
-        from crowd_cache_addon.render.moderngl_backend import ModernGLBackend
-
-        return ModernGLBackend()
-    from crowd_cache_addon.render.blender_backend import BlenderBackend
-
-    return BlenderBackend()
 
 
 def crowd_pictures(backend) -> dict:
@@ -75,7 +66,7 @@ if __name__ != "__main__":
 
     @pytest.fixture(scope="module")
     def backend():
-        backend = new_backend("blender")
+        backend = make_backend("blender")
         yield backend
         backend.close()
 
@@ -129,6 +120,6 @@ if __name__ != "__main__":
 
 if __name__ == "__main__":  # the other backend's pictures, in a process of their own
     backend_name, out_path = sys.argv[1], sys.argv[2]
-    backend = new_backend(backend_name)
+    backend = make_backend(backend_name)
     np.savez(out_path, **crowd_pictures(backend))
     backend.close()

@@ -16,8 +16,8 @@ LIGHT_IN_VIEW = np.array([-0.45, 0.55, 0.70])
 
 VIEWS = {
     # name: (elevation of the camera above the crowd centre in degrees, azimuth in degrees)
-    "eye": (9.0, -62.0),  # a little above head height, looking across the crowd
-    "above": (42.0, -62.0),  # a three-quarter view from above: every agent visible
+    "eye": (12.0, -62.0),  # a little above head height, looking across the crowd
+    "above": (35.0, -62.0),  # a three-quarter view from above: every agent visible
     "top": (89.0, -90.0),  # straight down
 }
 
@@ -65,23 +65,38 @@ def perspective(fov_y_degrees: float, aspect: float, near: float, far: float) ->
 
 
 def frame_crowd(transforms: np.ndarray, character_bounds, aspect: float, view: str = "above",
-                fov_y_degrees: float = 35.0) -> Camera:
-    """A camera that sees every agent of the crowd: (N, 3, 4) placements of a character whose
-    rest bounds are (lo, hi); `view` is one of VIEWS."""
+                fov_y_degrees: float = 35.0, margin: float = 1.04) -> Camera:
+    """A camera that just sees every agent of the crowd: (N, 3, 4) placements of a character
+    whose rest bounds are (lo, hi); `view` is one of VIEWS."""
     elevation, azimuth = (np.radians(a) for a in VIEWS[view])
     lo, hi = (np.asarray(b, dtype=np.float64) for b in character_bounds)
-    reach = float(np.linalg.norm(hi - lo)) / 2.0  # any agent fits a sphere this big
+    reach = float(np.linalg.norm(hi[:2] - lo[:2])) / 2.0  # an agent's reach from its position
     positions = np.asarray(transforms, dtype=np.float64)[:, :, 3] if len(transforms) else np.zeros((1, 3))
-    centre = (positions.min(axis=0) + positions.max(axis=0)) / 2.0
-    centre[2] += (lo[2] + hi[2]) / 2.0
-    radius = float(np.linalg.norm(positions - positions.mean(axis=0), axis=1).max()) + reach
-    # Distance at which the bounding sphere fits the narrower field of view.
-    half_fov = np.radians(fov_y_degrees) / 2.0
-    half_fov = min(half_fov, np.arctan(np.tan(half_fov) * aspect))
-    distance = radius / np.sin(half_fov)
-    direction = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
-                          np.sin(elevation)])
-    eye = centre + distance * direction
-    near = max(distance - radius, 1e-3 * distance) * 0.5
-    far = distance + radius * 1.5
+    box_lo = positions.min(axis=0) + [-reach, -reach, lo[2]]
+    box_hi = positions.max(axis=0) + [reach, reach, hi[2]]
+    centre = (box_lo + box_hi) / 2.0
+    corners = np.array([[x, y, z] for x in (box_lo[0], box_hi[0]) for y in (box_lo[1], box_hi[1])
+                        for z in (box_lo[2], box_hi[2])]) - centre
+    forward = -np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
+                         np.sin(elevation)])
+    basis = look_at(-forward, np.zeros(3))[:3, :3].astype(np.float64)  # rows: right, up, -forward
+    tan_y = np.tan(np.radians(fov_y_degrees) / 2.0)
+    tan_x = tan_y * aspect
+    target = np.zeros(3)  # relative to the box centre; slides in the image plane to centre the box
+    for _ in range(4):
+        p = corners - target
+        right, up, depth = p @ basis[0], p @ basis[1], p @ forward
+        # The nearest distance at which every corner is inside the frustum...
+        distance = margin * float(np.max(np.maximum(np.abs(right) / tan_x, np.abs(up) / tan_y) - depth))
+        # ...then move sideways by the off-centre part of the box's projection.
+        z = distance + depth
+        x, y = right / (z * tan_x), up / (z * tan_y)
+        target = target + distance * (basis[0] * tan_x * (x.max() + x.min()) / 2
+                                      + basis[1] * tan_y * (y.max() + y.min()) / 2)
+    p = corners - target
+    depth = p @ forward
+    centre = centre + target
+    eye = centre - distance * forward
+    near = max(distance + float(depth.min()), 1e-3 * distance) * 0.8
+    far = (distance + float(depth.max())) * 1.2
     return Camera(look_at(eye, centre), perspective(fov_y_degrees, aspect, near, far))

@@ -216,3 +216,38 @@ def cache_bytes(scene, crowd) -> int:
     else:
         vertices = 0
     return int(crowd.cache_size) * vertices * BAKED_VERTEX_BYTES
+
+
+# =================================================================================================
+# Rendering: a crowd's frames to PNG + stats.json (render/, docs/rendering.md)
+# =================================================================================================
+
+def render_frames(source: str, out: str, backend: str = "moderngl", agents: int = 1024,
+                  frames: tuple[int, int] = (1, 48), cache_size: int = 64, policy: str = "lru",
+                  planner: str = "paper", mode: str = "cache", resolution: tuple[int, int] = (960, 540),
+                  seed: int = 0, fps: float = 24.0, view: str = "above", colour: str = "plain",
+                  stats_path: str | None = None, progress=None, character_options: dict | None = None) -> dict:
+    """Render frames START..END (inclusive) of a scattered crowd of `source` ('demo' or a file) into
+    out/frame_NNNN.png and out/stats.json (or `stats_path`); returns the stats. Every option is
+    checked before anything is loaded, created or written."""
+    import os
+
+    from .core.errors import SpecError
+    from .render import BACKENDS, make_backend
+    from .render.sequence import check_options, render_sequence
+
+    check_options(agents, frames, cache_size, policy, planner, mode, resolution, view, colour, fps)
+    if backend not in BACKENDS:
+        raise SpecError(f"--backend: unknown '{backend}', choose one of {', '.join(BACKENDS)}")
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise SpecError(f"--out: '{out}' exists and is not a folder")
+    character, library = load_character(source, **(character_options or {}))
+    gpu = make_backend(backend)
+    try:
+        return render_sequence(character, library, gpu, out, agents, frames, cache_size, policy, planner,
+                               mode, resolution, seed, fps, view, colour, stats_path, progress, source)
+    finally:
+        gpu.close()
+
+
+# --- end of the rendering section ----------------------------------------------------------------

@@ -14,6 +14,7 @@ viewport as it is: what the 3D viewport's draw handler needs (viewport.py).
 from __future__ import annotations
 
 import contextlib
+import time
 
 import bpy  # noqa: F401  (gpu and mathutils exist once bpy is imported)
 import gpu
@@ -163,6 +164,7 @@ class BlenderBackend(Backend):
         self._readback = None
         self._point_batches = {}  # texel count -> POINTS batch for the read-back copy
         self._last_target = None  # finish() reads a pixel of it
+        self._timer_start = 0.0
 
     def program(self, name):
         return _Program(PROGRAMS[name])
@@ -272,6 +274,14 @@ class BlenderBackend(Backend):
         if self._last_target is not None:
             with _bound(self._last_target):
                 gpu.state.active_framebuffer_get().read_color(0, 0, 1, 1, 4, 0, "UBYTE")
+
+    def gpu_timer_begin(self):
+        self._timer_start = time.perf_counter()
+
+    def gpu_timer_end(self):
+        # The gpu module has no timer queries: this is the wall-clock time from the first command
+        # to the end of finish(), an upper bound of the GPU time that includes issuing the draws.
+        return (time.perf_counter() - self._timer_start) * 1e3
 
     def free(self, resource):
         if isinstance(resource, _Target):

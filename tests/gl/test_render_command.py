@@ -1,0 +1,92 @@
+"""`python -m crowd_cache_addon render`: files, stats, chunked renders and bad input."""
+
+import json
+import os
+import subprocess
+import sys
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from crowd_cache_addon.__main__ import main
+
+SMALL = ["--agents", "36", "--cache-size", "8", "--resolution", "96x64"]
+
+
+def render(out, *options):
+    """The command in its own process, as a farm worker runs it."""
+    result = subprocess.run([sys.executable, "-m", "crowd_cache_addon", "render", "demo", *SMALL,
+                             "--out", str(out), *options], cwd=ROOT, capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    return result
+
+
+def picture(path):
+    return (plt.imread(path)[..., :3] * 255).round().astype(int)
+
+
+def test_frames_and_stats(tmp_path):
+    render(tmp_path, "--frames", "3:6")
+    assert sorted(os.listdir(tmp_path)) == [f"frame_{n:04d}.png" for n in range(3, 7)] + ["stats.json"]
+    assert picture(tmp_path / "frame_0003.png").shape == (64, 96, 3)
+    stats = json.loads((tmp_path / "stats.json").read_text())
+    frames = stats["per_frame"]
+    assert [f["frame"] for f in frames] == [3, 4, 5, 6]
+    assert stats["cache"]["bytes_per_slot"] == 16 * stats["character"]["vertices"]
+    assert stats["cache"]["bytes"] == 8 * stats["cache"]["bytes_per_slot"]
+    for f in frames:
+        assert f["blended"] + f["skinned"] == 36
+        assert f["skin_ops"] == f["cache_updates"] + f["skinned"]
+        assert f["resident"] <= 8 and f["bytes_resident"] == f["resident"] * stats["cache"]["bytes_per_slot"]
+        assert f["cpu_ms"] > 0
+        assert f["gpu_ms"] is None or f["gpu_ms"] >= 0
+    assert frames[0]["cache_updates"] == 8  # a cold cache fills up on the first frame
+    assert sum(f["cache_updates"] for f in frames[1:]) < 3 * 8
+    # The same counts as the planner itself gives for the same crowd (the stats are the core's).
+    from crowd_cache_addon import api
+    from crowd_cache_addon.core.planner import Planner
+    from crowd_cache_addon.render.sequence import crowd_for
+
+    character, library = api.load_character("demo")
+    crowd = crowd_for(character, library, 36, seed=0)
+    planner = Planner(library.table, 8)
+    for f in frames:
+        expected = planner.plan(crowd.states_at(library.table, f["frame"] / 24.0)).stats
+        assert (f["cache_updates"], f["blended"], f["hits"]) == (expected.cache_updates, expected.blended,
+                                                                expected.hits)
+
+
+def test_two_chunks_give_the_same_pictures_as_one_pass(tmp_path):
+    whole, chunks = tmp_path / "whole", tmp_path / "chunks"
+    render(whole, "--frames", "1:4")
+    render(chunks, "--frames", "1:2", "--stats", str(tmp_path / "stats_1-2.json"))
+    render(chunks, "--frames", "3:4", "--stats", str(tmp_path / "stats_3-4.json"))
+    for n in range(1, 5):
+        a, b = picture(whole / f"frame_{n:04d}.png"), picture(chunks / f"frame_{n:04d}.png")
+        assert (np.abs(a - b).max(axis=2) > 2).mean() <= 0.001
+    # The second chunk starts cold, so it bakes more on its first frame than the single pass did.
+    one = json.loads((whole / "stats.json").read_text())["per_frame"]
+    second = json.loads((tmp_path / "stats_3-4.json").read_text())["per_frame"]
+    assert second[0]["cache_updates"] > one[2]["cache_updates"]
+
+
+@pytest.mark.parametrize("options, words", [
+    (["--agents", "0"], "--agents"),
+    (["--resolution", "0x64"], "--resolution"),
+    (["--resolution", "wide"], "--resolution"),
+    (["--frames", "9:2"], "--frames"),
+    (["--backend", "vulkan"], "--backend"),
+    (["--mode", "fast"], "--mode"),
+    (["--policy", "fifo"], "--policy"),
+    (["--cache-size", "1000000000"], "GPU limit of"),
+])
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, options, words):
+    out = tmp_path / "out"
+    argv = ["render", "demo", "--agents", "4", "--resolution", "32x32", "--out", str(out)]
+    assert main(argv + options) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error: ") and words in err
+    assert not out.exists()

@@ -1,9 +1,11 @@
 /* Addressing of row-wrapped textures and the 16-byte cache entry's normal packing. */
 
-/* Texel of entry `index` in a texture `width` texels wide, filled row by row. */
+/* Texel of entry `index` in a texture `width` texels wide, filled row by row. Every such width
+ * is a power of two, so this is a mask and a shift: vector integer division is slow on some
+ * GPUs and on software rasterisers. */
 ivec2 row_texel(int index, int width)
 {
-  return ivec2(index % width, index / width);
+  return ivec2(index & (width - 1), index >> findMSB(width));
 }
 
 vec2 sign_not_zero(vec2 v)

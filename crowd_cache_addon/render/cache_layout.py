@@ -4,7 +4,8 @@ of the shaders' normal packing (for tests and tools).
 One RGBA32UI texel per cached vertex: xyz hold the float32 position bits exactly, w an octahedral
 unit normal quantised to two signed 16-bit halves (x in the low half). Slot s holds one baked
 keyframe mesh as the run of texels s * V .. s * V + V - 1 (V vertices), laid row after row in a
-texture at most the GPU's size limit wide, so slots need not start at a row.
+texture whose width is a power of two (the shaders mask and shift) no wider than the GPU allows,
+so slots need not start at a row.
 """
 
 from __future__ import annotations
@@ -55,7 +56,8 @@ def cache_layout(vertex_count: int, capacity: int, max_size: int) -> CacheLayout
     if capacity < 0:
         raise SpecError(f"cache size: must be zero or more, got {capacity}")
     texels = vertex_count * capacity
-    width = max(1, min(max_size, texels))
+    widest = 1 << (int(max_size).bit_length() - 1)  # the largest power of two within the limit
+    width = min(widest, 1 << max(0, (texels - 1).bit_length()))
     height = max(1, -(-texels // width))
     if height > max_size:
         most = (max_size * max_size) // vertex_count

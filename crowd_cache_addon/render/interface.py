@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-ROW_WIDTH = 1024
+ROW_WIDTH = 1024  # a power of two, like every row-wrapped width (see row_texel)
 AGENT_TEXELS = 4
 INSTANCE_TEXELS = 2
 BAKE_TEXELS = 1

@@ -116,10 +116,13 @@ class CrowdRenderer:
         c = self.character
 
         def create():
+            # Triangles in order of their first vertex: neighbouring triangles share vertices, so
+            # drivers that shade vertices in batches (llvmpipe) shade each one fewer times.
+            triangles = c.triangles[np.argsort(c.triangles.min(axis=1), kind="stable")]
             return self.backend.mesh({
                 "a_position": c.positions, "a_normal": c.normals,
                 "a_bones": c.bone_indices.astype(np.float32), "a_weights": c.bone_weights,
-            }, c.triangles)
+            }, triangles)
         return self._resource("mesh", create)
 
     def _cache(self, name="cache", layout=None):

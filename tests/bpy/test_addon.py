@@ -1,0 +1,238 @@
+"""The add-on shell on the real bpy module: registration ledger, settings in the file, panel
+errors, operators, and the draw handler's planning (one plan per scene frame)."""
+
+import bpy
+import numpy as np
+import pytest
+
+import crowd_cache_addon
+from conftest import ROOT
+from crowd_cache_addon import api, paths
+from crowd_cache_addon.blender.demo_character import build_demo
+from crowd_cache_addon.ui import draw_handler, ledger, registration, sources, state
+
+NOTHING = {"class": 0, "property": 0, "app_handler": 0, "draw_handler": 0, "timer": 0}
+
+
+def registered_counts():
+    debug = registration._debug_state()
+    return {k: debug[k] for k in NOTHING}, debug
+
+
+@pytest.fixture(scope="module")
+def addon():
+    crowd_cache_addon.register()
+    yield
+    crowd_cache_addon.unregister()
+    counts, debug = registered_counts()
+    assert counts == NOTHING and debug["classes_in_blender"] == 0 and not debug["scene_property"]
+
+
+@pytest.fixture
+def empty_file(addon):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    yield bpy.context.scene
+    bpy.ops.wm.read_homefile(use_empty=True)
+
+
+def test_shaders_dir_is_beside_the_package_in_the_repository():
+    assert paths.shaders_dir() == ROOT / "shaders"
+    assert paths.shaders_dir().is_dir()
+
+
+def test_register_and_unregister_twice_are_harmless():
+    crowd_cache_addon.register()
+    crowd_cache_addon.register()
+    counts, debug = registered_counts()
+    assert counts == {"class": 20, "property": 1, "app_handler": 4, "draw_handler": 1, "timer": 0}
+    assert debug["classes_in_blender"] == 20 and debug["app_handlers_in_blender"] == 4
+    assert hasattr(bpy.types, "CROWDCACHE_PT_main") and debug["scene_property"]
+    crowd_cache_addon.unregister()
+    crowd_cache_addon.unregister()
+    counts, debug = registered_counts()
+    assert counts == NOTHING
+    assert debug["classes_in_blender"] == 0 and debug["app_handlers_in_blender"] == 0
+    assert not hasattr(bpy.types, "CROWDCACHE_PT_main") and not debug["scene_property"]
+
+
+def test_register_failing_halfway_leaves_nothing(monkeypatch):
+    def fail(*_args):
+        raise RuntimeError("injected failure")
+
+    monkeypatch.setattr(ledger, "add_draw_handler", fail)  # the last step: everything else is done
+    with pytest.raises(RuntimeError, match="injected failure"):
+        crowd_cache_addon.register()
+    counts, debug = registered_counts()
+    assert counts == NOTHING
+    assert debug["classes_in_blender"] == 0 and debug["app_handlers_in_blender"] == 0
+    assert not debug["scene_property"]
+
+
+def test_bad_crowds_give_one_line_and_never_raise_in_the_draw(empty_file):
+    scene = empty_file
+    mesh_obj = bpy.data.objects.new("Plain", bpy.data.meshes.new("Plain"))
+    bare = bpy.data.objects.new("Bare", bpy.data.armatures.new("Bare"))
+    for obj in (mesh_obj, bare):
+        scene.collection.objects.link(obj)
+    arm = build_demo(scene, name="Hero")
+    empty_points = bpy.data.objects.new("NoPoints", bpy.data.meshes.new("NoPoints"))
+    scene.collection.objects.link(empty_points)
+
+    def crowd(name, picked, **settings):
+        item = api.add_crowd(scene, picked, name)  # valid only until the next add re-allocates
+        for key, value in settings.items():
+            setattr(item, key, value)
+
+    expected = {
+        "none": "Pick a character armature",
+        "mesh": "Character 'Plain' is a mesh, not an armature",
+        "bare": "Character 'Bare' deforms no mesh",
+        "nocache": "Cache size is 0",
+        "points": "Point object 'NoPoints' has no points",
+        "noaction": "Add at least one action",
+        "deleted": "",
+    }
+    crowd("none", None)
+    crowd("mesh", None, character=mesh_obj)  # Python skips the picker's armature-only poll
+    crowd("bare", bare)
+    crowd("nocache", arm, cache_size=0)
+    crowd("points", arm, source='POINTS', point_object=empty_points)
+    crowd("noaction", arm)
+    scene.crowd_cache.crowds["noaction"].actions.clear()
+    crowd("deleted", arm)
+    crowds = scene.crowd_cache.crowds
+    api.rebuild_crowd(scene, crowds["points"])
+    api.rebuild_crowd(scene, crowds["deleted"])
+
+    errors_before = state.counters["callback_errors"]
+    assert draw_handler.draw_crowds(bpy.context) == 1  # only the good crowd
+    for name, message in expected.items():
+        error = state.runtime(scene, crowds[name]).error
+        assert error.startswith(message) and "\n" not in error, (name, error)
+        assert bool(error) == bool(message)
+
+    bpy.data.objects.remove(arm)  # the character deleted while its crowds exist
+    assert draw_handler.draw_crowds(bpy.context) == 0
+    assert state.runtime(scene, crowds["deleted"]).error == "Pick a character armature"
+    assert state.counters["callback_errors"] == errors_before
+
+
+@pytest.fixture
+def demo_crowd(empty_file):
+    scene = empty_file
+    arm = build_demo(scene, name="Hero")
+    crowd = api.add_crowd(scene, arm, "demo")
+    crowd.agent_count = 200
+    api.rebuild_crowd(scene, crowd)
+    return scene, crowd
+
+
+def test_one_plan_per_scene_frame_shared_by_redraws(demo_crowd):
+    scene, crowd = demo_crowd
+    scene.frame_set(10)
+    plans = state.counters["plans"]
+    assert draw_handler.draw_crowds(bpy.context) == 1
+    assert draw_handler.draw_crowds(bpy.context) == 1  # a redraw (or another viewport), same frame
+    assert state.counters["plans"] == plans + 1
+    stats = state.runtime(scene, crowd).stats
+    assert stats["agents"] == 200 and stats["blended"] + stats["skinned"] == 200
+    for frame in (11, 5, 60):  # forward, backward, a jump
+        scene.frame_set(frame)
+        draw_handler.draw_crowds(bpy.context)
+    assert state.counters["plans"] == plans + 4
+    crowd.policy = 'OPT'  # a settings change re-plans the same frame with a new cache
+    draw_handler.draw_crowds(bpy.context)
+    assert state.counters["plans"] == plans + 5
+    assert state.runtime(scene, crowd).error == ""
+    assert state.counters["callback_errors"] == 0
+
+
+def test_clear_cache_bakes_afresh(demo_crowd):
+    scene, crowd = demo_crowd
+    crowd.cache_size = state.runtime(scene, crowd).library.table.key_count  # room for every key
+    draw_handler.draw_crowds(bpy.context)
+    scene.frame_set(scene.frame_current + 1)
+    draw_handler.draw_crowds(bpy.context)
+    assert state.runtime(scene, crowd).stats["cache_updates"] == 0  # the cache already holds it all
+    api.clear_cache(scene, crowd)
+    assert state.runtime(scene, crowd).stats == {}  # the panel shows placeholders again
+    draw_handler.draw_crowds(bpy.context)
+    assert state.runtime(scene, crowd).stats["cache_updates"] > 0
+
+
+def test_settings_survive_save_and_reopen(demo_crowd, tmp_path):
+    scene, crowd = demo_crowd
+    crowd.agent_count, crowd.seed, crowd.cache_size = 321, 7, 12
+    crowd.policy, crowd.planner, crowd.colour_mode = 'CLOCK', 'COHERENT', 'CACHE'
+    crowd.actions[0].weight = 2.5
+    crowd.keyframe_rate = 6.0
+    saved = {name: getattr(crowd, name) for name in (
+        "name", "uid", "agent_count", "seed", "cache_size", "policy", "planner", "colour_mode",
+        "keyframe_rate", "source", "area")}
+    path = tmp_path / "crowd.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert len(bpy.context.scene.crowd_cache.crowds) == 0
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    reopened = bpy.context.scene.crowd_cache.crowds[0]
+    assert {name: getattr(reopened, name) for name in saved} == saved
+    assert reopened.character.name == "Hero" and reopened.actions[0].weight == 2.5
+    assert registered_counts()[0]["draw_handler"] == 1  # loads never add handlers
+    # load_post marked the runtime dirty: the draw asks for a rebuild instead of using stale data
+    assert draw_handler.draw_crowds(bpy.context) == 0
+    assert state.runtime(bpy.context.scene, reopened).dirty
+    api.rebuild_crowd(bpy.context.scene, reopened)
+    assert draw_handler.draw_crowds(bpy.context) == 1
+
+
+def test_operators_are_thin_and_say_what_is_missing(empty_file):
+    scene = empty_file
+    arm = build_demo(scene, name="Hero")
+    bpy.context.view_layer.objects.active = arm
+    assert bpy.ops.crowd_cache.add_crowd() == {'FINISHED'}
+    crowd = scene.crowd_cache.crowds[0]
+    assert crowd.character == arm and len(crowd.actions) >= 1
+    assert bpy.ops.crowd_cache.rebuild() == {'FINISHED'}
+    assert bpy.ops.crowd_cache.clear_cache() == {'FINISHED'}
+    for name in ("convert_to_objects", "benchmark"):
+        function = getattr(api, {"convert_to_objects": "convert_to_objects",
+                                 "benchmark": "benchmark_crowd"}[name], None)
+        if function is None:
+            with pytest.raises(RuntimeError, match="not available yet"):
+                getattr(bpy.ops.crowd_cache, name)()
+    crowd.cache_size = 0
+    with pytest.raises(RuntimeError, match="Cache size is 0"):
+        bpy.ops.crowd_cache.rebuild()
+    assert bpy.ops.crowd_cache.remove_crowd() == {'FINISHED'}
+    assert len(scene.crowd_cache.crowds) == 0
+
+
+def test_points_source_reads_attributes(empty_file):
+    scene = empty_file
+    arm = build_demo(scene, name="Hero")
+    crowd = api.add_crowd(scene, arm, "points")
+    mesh = bpy.data.meshes.new("Spots")
+    mesh.vertices.add(3)
+    mesh.vertices.foreach_set("co", np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0]], np.float32).ravel())
+    for name, kind, values in (("crowd_offset", 'FLOAT', [0.5, 1.0, 1.5]),
+                               ("crowd_scale", 'FLOAT', [1.0, 2.0, 0.5]),
+                               ("crowd_action", 'INT', [0, 1, 2])):
+        mesh.attributes.new(name, kind, 'POINT').data.foreach_set("value", values)
+    quarter_turn = [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)]  # (w, x, y, z): 90 degrees about Z
+    mesh.attributes.new("rotation", 'QUATERNION', 'POINT').data.foreach_set(
+        "value", [1, 0, 0, 0] * 2 + quarter_turn)
+    spots = bpy.data.objects.new("Spots", mesh)
+    spots.location = (10, 0, 0)
+    scene.collection.objects.link(spots)
+    crowd.source, crowd.point_object = 'POINTS', spots
+    api.rebuild_crowd(scene, crowd)
+    table = state.runtime(scene, crowd).library.table
+    agents = sources.points_crowd(crowd, table, spots, bpy.context.evaluated_depsgraph_get())
+    assert np.allclose(agents.offset, [0.5, 1.0, 1.5])
+    assert list(agents.action) == [i % len(table) for i in range(3)]
+    assert np.allclose(agents.transforms[:, :, 3], [[10, 0, 0], [11, 0, 0], [10, 2, 0]], atol=1e-6)
+    assert np.allclose(agents.transforms[1, :, :3], 2 * np.eye(3), atol=1e-6)
+    assert np.allclose(agents.transforms[2, :, :3], 0.5 * np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]]),
+                       atol=1e-6)
+    assert draw_handler.draw_crowds(bpy.context) == 1
+    assert state.runtime(scene, crowd).stats["agents"] == 3

@@ -261,8 +261,6 @@ def _bump(u, centre, width):
     return np.exp(-((d / width) ** 2))
 
 
-_THIGH = np.linalg.norm(_HEAD["shin.L"] - _HEAD["thigh.L"])
-_SHIN = np.linalg.norm(_HEAD["foot.L"] - _HEAD["shin.L"])
 _SOLE = (np.array([0.05, 0.0]), np.array([-0.15, 0.0]))  # heel, toe (y, z) in the ground plane
 
 
@@ -290,8 +288,14 @@ def ground_offset(rotations):
 
 
 def _legs(u, thigh, knee, foot):
-    return {f"thigh.L": (thigh(u), 0, 0), f"shin.L": (knee(u), 0, 0), f"foot.L": (foot(u), 0, 0),
-            f"thigh.R": (thigh(u + 0.5), 0, 0), f"shin.R": (knee(u + 0.5), 0, 0), f"foot.R": (foot(u + 0.5), 0, 0)}
+    """Both legs from one leg's pitch curves, the right half a cycle behind the left."""
+    return {"thigh.L": (thigh(u), 0, 0), "shin.L": (knee(u), 0, 0), "foot.L": (foot(u), 0, 0),
+            "thigh.R": (thigh(u + 0.5), 0, 0), "shin.R": (knee(u + 0.5), 0, 0), "foot.R": (foot(u + 0.5), 0, 0)}
+
+
+def _squat(bend):
+    """Knees forward by `bend` degrees at the hip with the feet kept flat."""
+    return {f"{b}.{s}": (a * bend, 0, 0) for s in ("L", "R") for b, a in (("thigh", -1), ("shin", 2), ("foot", -1))}
 
 
 _ARMS_DOWN = {"upper_arm.L": (0, -4, 0), "upper_arm.R": (0, 4, 0), "forearm.L": (-8, 0, 0), "forearm.R": (-8, 0, 0)}
@@ -362,9 +366,8 @@ def _jump(u):
     arms = np.interp(u, [0.0, 0.16, 0.46, 0.58, 0.76, 1.0], [0, 0.35, -0.6, -0.3, 0.25, 0])
     lift = np.interp(u, times, [0, 0, 0.05, 0.28, 0.05, 0, 0])
     bend = 48 * crouch
-    swing = 50 * arms if arms > 0 else 150 * arms  # back behind the hips, then up over the head
-    rot = {s: (a, 0, 0) for s, a in (("thigh.L", -bend), ("thigh.R", -bend), ("shin.L", 2 * bend), ("shin.R", 2 * bend),
-                                     ("foot.L", -bend), ("foot.R", -bend))}
+    swing = 50 * arms if arms > 0 else 150 * arms  # back behind the hips, then forward and up
+    rot = _squat(bend)
     air = np.interp(u, times, [0, 0, 0.4, 1.0, 0.4, 0, 0])  # toes point down in the air
     rot.update({"foot.L": (-bend + 35 * air, 0, 0), "foot.R": (-bend + 35 * air, 0, 0),
                 "spine": (28 * crouch, 0, 0), "chest": (6 * crouch, 0, 0), "neck": (-14 * crouch, 0, 0), "head": (-8 * crouch, 0, 0),
@@ -373,12 +376,26 @@ def _jump(u):
     return rot, np.array([0.0, 0.0, lift])
 
 
+def _cheer(u):
+    # Both fists up in a V, pumping twice a loop, with a small knee bounce.
+    pump = 0.5 - 0.5 * np.cos(4 * np.pi * u)
+    rot = _squat(12 * pump)
+    rot.update({
+        "upper_arm.L": (-15, -(135 + 12 * pump), 0), "upper_arm.R": (-15, 135 + 12 * pump, 0),
+        "forearm.L": (-10, -(20 + 25 * pump), 0), "forearm.R": (-10, 20 + 25 * pump, 0),
+        "shoulder.L": (0, -8, 0), "shoulder.R": (0, 8, 0),
+        "spine": (-3, 0, 0), "chest": (-4 * pump, 0, 0), "neck": (-6, 0, 0), "head": (-8 + 4 * pump, 0, 0),
+    })
+    return rot, np.zeros(3)
+
+
 ACTIONS = (
     ActionSpec("walk", 30, 3, True, 8.0, _walk),
     ActionSpec("run", 18, 2, True, 12.0, _run),
     ActionSpec("idle", 72, 6, True, 4.0, _idle),
     ActionSpec("wave", 48, 2, True, 10.0, _wave),
     ActionSpec("jump", 42, 2, False, 12.0, _jump),
+    ActionSpec("cheer", 24, 2, True, 12.0, _cheer),
 )
 
 

@@ -138,11 +138,13 @@ def test_every_action_plays_and_loops_close(demo):
             start, end = (int(f) for f in action.frame_range)
             scene.frame_set(start)
             first = _pose(scene, arm)
-            scene.frame_set((start + end) // 2)
-            middle = _pose(scene, arm)
+            moved = 0.0
+            for frame in np.linspace(start, end, 5)[1:-1]:
+                scene.frame_set(int(frame))
+                moved = max(moved, np.abs(_pose(scene, arm) - first).max())
             scene.frame_set(end)
             last = _pose(scene, arm)
-            assert np.abs(middle - first).max() > 0.05, f"{name} does not move"
+            assert moved > 0.05, f"{name} does not move"
             if action["crowd_cache_loop"]:
                 np.testing.assert_allclose(last, first, atol=1e-6, err_msg=name)
     finally:
@@ -165,6 +167,20 @@ def test_evaluated_mesh_is_the_skinned_mesh(demo):
         homogeneous = np.c_[rest_co, np.ones(len(rest_co))]
         expected = np.einsum("vb,bij,vj->vi", w, skin[:, :3], homogeneous)
         np.testing.assert_allclose(deformed, expected, atol=1e-4, err_msg=name)
+    arm.animation_data.action = actions[DEMO_ACTIONS[0]]
+
+
+def test_feet_stay_on_the_ground(demo):
+    # In-place actions: the lowest point touches the floor (within the sole's curve) except in a jump.
+    scene, arm, body, actions = demo
+    for name in ("walk", "idle", "wave"):
+        arm.animation_data.action = actions[name]
+        start, end = (int(f) for f in actions[name].frame_range)
+        for frame in range(start, end, 6):
+            assert abs(_evaluated(scene, body, frame)[:, 2].min()) < 0.02, (name, frame)
+    arm.animation_data.action = actions["jump"]
+    start, end = (int(f) for f in actions["jump"].frame_range)
+    assert _evaluated(scene, body, (start + end) // 2)[:, 2].min() > 0.1
     arm.animation_data.action = actions[DEMO_ACTIONS[0]]
 
 

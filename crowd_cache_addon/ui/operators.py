@@ -38,7 +38,7 @@ class _CrowdOperator:
         return _active(context) is not None
 
 
-class CROWDCACHE_OT_add_crowd(bpy.types.Operator):
+class CROWD_CACHE_OT_add_crowd(bpy.types.Operator):
     """Add a crowd of the active armature (or an empty crowd to set up)"""
 
     bl_idname = "crowd_cache.add_crowd"
@@ -56,7 +56,7 @@ class CROWDCACHE_OT_add_crowd(bpy.types.Operator):
         return {'FINISHED'} if ok else {'CANCELLED'}
 
 
-class CROWDCACHE_OT_remove_crowd(_CrowdOperator, bpy.types.Operator):
+class CROWD_CACHE_OT_remove_crowd(_CrowdOperator, bpy.types.Operator):
     """Remove the selected crowd (its settings only; no object of the scene changes)"""
 
     bl_idname = "crowd_cache.remove_crowd"
@@ -72,7 +72,7 @@ class CROWDCACHE_OT_remove_crowd(_CrowdOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class CROWDCACHE_OT_add_action(_CrowdOperator, bpy.types.Operator):
+class CROWD_CACHE_OT_add_action(_CrowdOperator, bpy.types.Operator):
     """Add an action slot to the crowd's list"""
 
     bl_idname = "crowd_cache.add_action"
@@ -86,7 +86,7 @@ class CROWDCACHE_OT_add_action(_CrowdOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class CROWDCACHE_OT_remove_action(_CrowdOperator, bpy.types.Operator):
+class CROWD_CACHE_OT_remove_action(_CrowdOperator, bpy.types.Operator):
     """Remove the selected action from the crowd's list"""
 
     bl_idname = "crowd_cache.remove_action"
@@ -105,7 +105,7 @@ class CROWDCACHE_OT_remove_action(_CrowdOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class CROWDCACHE_OT_rebuild(_CrowdOperator, bpy.types.Operator):
+class CROWD_CACHE_OT_rebuild(_CrowdOperator, bpy.types.Operator):
     """Extract the character and its actions again and restart the keyframe cache"""
 
     bl_idname = "crowd_cache.rebuild"
@@ -121,7 +121,7 @@ class CROWDCACHE_OT_rebuild(_CrowdOperator, bpy.types.Operator):
         return {'FINISHED'} if ok else {'CANCELLED'}
 
 
-class CROWDCACHE_OT_clear_cache(_CrowdOperator, bpy.types.Operator):
+class CROWD_CACHE_OT_clear_cache(_CrowdOperator, bpy.types.Operator):
     """Empty the keyframe cache; the next frame bakes what it needs afresh"""
 
     bl_idname = "crowd_cache.clear_cache"
@@ -133,7 +133,7 @@ class CROWDCACHE_OT_clear_cache(_CrowdOperator, bpy.types.Operator):
         return {'FINISHED'} if ok else {'CANCELLED'}
 
 
-class CROWDCACHE_OT_export_texture(_CrowdOperator, bpy.types.Operator):
+class CROWD_CACHE_OT_export_texture(_CrowdOperator, bpy.types.Operator):
     """Write the character's animation texture (OpenEXR) and its JSON layout"""
 
     bl_idname = "crowd_cache.export_texture"
@@ -156,7 +156,7 @@ class CROWDCACHE_OT_export_texture(_CrowdOperator, bpy.types.Operator):
         return {'FINISHED'} if ok else {'CANCELLED'}
 
 
-class CROWDCACHE_OT_convert_to_objects(_CrowdOperator, bpy.types.Operator):
+class CROWD_CACHE_OT_convert_to_objects(_CrowdOperator, bpy.types.Operator):
     """Make real armature and mesh copies of every agent, for final renders in EEVEE or Cycles"""
 
     bl_idname = "crowd_cache.convert_to_objects"
@@ -169,7 +169,7 @@ class CROWDCACHE_OT_convert_to_objects(_CrowdOperator, bpy.types.Operator):
         return {'FINISHED'} if ok else {'CANCELLED'}
 
 
-class CROWDCACHE_OT_benchmark(_CrowdOperator, bpy.types.Operator):
+class CROWD_CACHE_OT_benchmark(_CrowdOperator, bpy.types.Operator):
     """Run cache, skinning and static drawing side by side on this crowd and report"""
 
     bl_idname = "crowd_cache.benchmark"
@@ -183,7 +183,7 @@ class CROWDCACHE_OT_benchmark(_CrowdOperator, bpy.types.Operator):
 
 
 CLASSES = (
-    CROWDCACHE_OT_add_crowd, CROWDCACHE_OT_remove_crowd, CROWDCACHE_OT_add_action,
-    CROWDCACHE_OT_remove_action, CROWDCACHE_OT_rebuild, CROWDCACHE_OT_clear_cache,
-    CROWDCACHE_OT_export_texture, CROWDCACHE_OT_convert_to_objects, CROWDCACHE_OT_benchmark,
+    CROWD_CACHE_OT_add_crowd, CROWD_CACHE_OT_remove_crowd, CROWD_CACHE_OT_add_action,
+    CROWD_CACHE_OT_remove_action, CROWD_CACHE_OT_rebuild, CROWD_CACHE_OT_clear_cache,
+    CROWD_CACHE_OT_export_texture, CROWD_CACHE_OT_convert_to_objects, CROWD_CACHE_OT_benchmark,
 )

@@ -25,7 +25,7 @@ def _safe_draw(draw):
     return wrapper
 
 
-class CROWDCACHE_UL_crowds(bpy.types.UIList):
+class CROWD_CACHE_UL_crowds(bpy.types.UIList):
     def draw_item(self, _context, layout, _data, item, _icon, _active_data, _active_prop, _index):
         row = layout.row(align=True)
         row.prop(item, "name", text="", emboss=False, icon='COMMUNITY')
@@ -33,7 +33,7 @@ class CROWDCACHE_UL_crowds(bpy.types.UIList):
                  icon='HIDE_OFF' if item.enabled else 'HIDE_ON')
 
 
-class CROWDCACHE_UL_actions(bpy.types.UIList):
+class CROWD_CACHE_UL_actions(bpy.types.UIList):
     def draw_item(self, _context, layout, _data, item, _icon, _active_data, _active_prop, _index):
         row = layout.row(align=True)
         row.prop(item, "action", text="")
@@ -47,7 +47,7 @@ class _CrowdPanel:
 
 
 class _CrowdSubPanel(_CrowdPanel):
-    bl_parent_id = "CROWDCACHE_PT_main"
+    bl_parent_id = "CROWD_CACHE_PT_main"
 
     @classmethod
     def poll(cls, context):
@@ -57,7 +57,7 @@ class _CrowdSubPanel(_CrowdPanel):
             return False
 
 
-class CROWDCACHE_PT_main(_CrowdPanel, bpy.types.Panel):
+class CROWD_CACHE_PT_main(_CrowdPanel, bpy.types.Panel):
     bl_label = "Crowd Cache"
 
     @_safe_draw
@@ -65,7 +65,7 @@ class CROWDCACHE_PT_main(_CrowdPanel, bpy.types.Panel):
         layout = self.layout
         settings = context.scene.crowd_cache
         row = layout.row()
-        row.template_list("CROWDCACHE_UL_crowds", "", settings, "crowds", settings, "active_index",
+        row.template_list("CROWD_CACHE_UL_crowds", "", settings, "crowds", settings, "active_index",
                           rows=2)
         column = row.column(align=True)
         column.operator("crowd_cache.add_crowd", icon='ADD', text="")
@@ -83,7 +83,7 @@ class CROWDCACHE_PT_main(_CrowdPanel, bpy.types.Panel):
         row.operator("crowd_cache.clear_cache", icon='TRASH')
 
 
-class CROWDCACHE_PT_character(_CrowdSubPanel, bpy.types.Panel):
+class CROWD_CACHE_PT_character(_CrowdSubPanel, bpy.types.Panel):
     bl_label = "Character"
 
     @_safe_draw
@@ -92,7 +92,7 @@ class CROWDCACHE_PT_character(_CrowdSubPanel, bpy.types.Panel):
         crowd = props.active_crowd(context.scene)
         layout.prop(crowd, "character")
         row = layout.row()
-        row.template_list("CROWDCACHE_UL_actions", "", crowd, "actions", crowd, "active_action",
+        row.template_list("CROWD_CACHE_UL_actions", "", crowd, "actions", crowd, "active_action",
                           rows=2)
         column = row.column(align=True)
         column.operator("crowd_cache.add_action", icon='ADD', text="")
@@ -100,7 +100,7 @@ class CROWDCACHE_PT_character(_CrowdSubPanel, bpy.types.Panel):
         layout.prop(crowd, "keyframe_rate")
 
 
-class CROWDCACHE_PT_agents(_CrowdSubPanel, bpy.types.Panel):
+class CROWD_CACHE_PT_agents(_CrowdSubPanel, bpy.types.Panel):
     bl_label = "Agents"
 
     @_safe_draw
@@ -118,7 +118,7 @@ class CROWDCACHE_PT_agents(_CrowdSubPanel, bpy.types.Panel):
         layout.prop(crowd, "speed_randomness")
 
 
-class CROWDCACHE_PT_cache(_CrowdSubPanel, bpy.types.Panel):
+class CROWD_CACHE_PT_cache(_CrowdSubPanel, bpy.types.Panel):
     bl_label = "Keyframe Cache"
 
     @_safe_draw
@@ -135,7 +135,7 @@ class CROWDCACHE_PT_cache(_CrowdSubPanel, bpy.types.Panel):
         layout.prop(crowd, "colour_mode")
 
 
-class CROWDCACHE_PT_stats(_CrowdSubPanel, bpy.types.Panel):
+class CROWD_CACHE_PT_stats(_CrowdSubPanel, bpy.types.Panel):
     bl_label = "Statistics"
 
     @_safe_draw
@@ -159,7 +159,7 @@ class CROWDCACHE_PT_stats(_CrowdSubPanel, bpy.types.Panel):
             grid.label(text=str(value))
 
 
-class CROWDCACHE_PT_tools(_CrowdSubPanel, bpy.types.Panel):
+class CROWD_CACHE_PT_tools(_CrowdSubPanel, bpy.types.Panel):
     bl_label = "Tools"
     bl_options = {'DEFAULT_CLOSED'}
 
@@ -172,6 +172,6 @@ class CROWDCACHE_PT_tools(_CrowdSubPanel, bpy.types.Panel):
 
 
 CLASSES = (
-    CROWDCACHE_UL_crowds, CROWDCACHE_UL_actions, CROWDCACHE_PT_main, CROWDCACHE_PT_character,
-    CROWDCACHE_PT_agents, CROWDCACHE_PT_cache, CROWDCACHE_PT_stats, CROWDCACHE_PT_tools,
+    CROWD_CACHE_UL_crowds, CROWD_CACHE_UL_actions, CROWD_CACHE_PT_main, CROWD_CACHE_PT_character,
+    CROWD_CACHE_PT_agents, CROWD_CACHE_PT_cache, CROWD_CACHE_PT_stats, CROWD_CACHE_PT_tools,
 )

@@ -15,10 +15,10 @@ import numpy as np
 LIGHT_IN_VIEW = np.array([-0.45, 0.55, 0.70])
 
 VIEWS = {
-    # name: (elevation of the camera above the crowd centre in degrees, azimuth in degrees)
-    "eye": (12.0, -62.0),  # a little above head height, looking across the crowd
-    "above": (35.0, -62.0),  # a three-quarter view from above: every agent visible
-    "top": (89.0, -90.0),  # straight down
+    # name: (elevation above the crowd centre in degrees, azimuth in degrees, zoom)
+    "eye": (8.0, -62.0, 1.8),  # low, looking into the crowd, which runs out of the picture
+    "above": (35.0, -62.0, 1.0),  # a three-quarter view from above: every agent visible
+    "top": (89.0, -90.0, 1.0),  # straight down
 }
 
 
@@ -66,9 +66,10 @@ def perspective(fov_y_degrees: float, aspect: float, near: float, far: float) ->
 
 def frame_crowd(transforms: np.ndarray, character_bounds, aspect: float, view: str = "above",
                 fov_y_degrees: float = 35.0, margin: float = 1.04) -> Camera:
-    """A camera that just sees every agent of the crowd: (N, 3, 4) placements of a character
-    whose rest bounds are (lo, hi); `view` is one of VIEWS."""
-    elevation, azimuth = (np.radians(a) for a in VIEWS[view])
+    """A camera that just sees every agent of the crowd (zoomed in by the view's factor):
+    (N, 3, 4) placements of a character whose rest bounds are (lo, hi); `view` is one of VIEWS."""
+    elevation, azimuth, zoom = VIEWS[view]
+    elevation, azimuth = np.radians(elevation), np.radians(azimuth)
     lo, hi = (np.asarray(b, dtype=np.float64) for b in character_bounds)
     reach = float(np.linalg.norm(hi[:2] - lo[:2])) / 2.0  # an agent's reach from its position
     positions = np.asarray(transforms, dtype=np.float64)[:, :, 3] if len(transforms) else np.zeros((1, 3))
@@ -97,6 +98,9 @@ def frame_crowd(transforms: np.ndarray, character_bounds, aspect: float, view: s
     depth = p @ forward
     centre = centre + target
     eye = centre - distance * forward
-    near = max(distance + float(depth.min()), 1e-3 * distance) * 0.8
-    far = (distance + float(depth.max())) * 1.2
-    return Camera(look_at(eye, centre), perspective(fov_y_degrees, aspect, near, far))
+    # Room in front of and behind the crowd for a ground plane that runs out of the picture.
+    near = max(distance + float(depth.min()), 1e-3 * distance) * 0.2
+    far = (distance + float(depth.max())) * 4.0
+    # Zoom by narrowing the field of view about the framed centre.
+    zoomed_fov = 2.0 * np.degrees(np.arctan(tan_y / zoom))
+    return Camera(look_at(eye, centre), perspective(zoomed_fov, aspect, near, far))

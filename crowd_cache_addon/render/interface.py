@@ -119,6 +119,19 @@ PROGRAMS = {
             outputs=_DRAW_OUTPUTS,
         ),
         Program(
+            name="ground",
+            vertex=("ground_vert.glsl",),
+            fragment=("lib_shading.glsl", "ground_frag.glsl"),
+            samplers=(),
+            uniforms=(("u_view_projection", "MAT4"), ("u_light", "VEC4"),
+                      ("u_ground_colour", "VEC4"), ("u_background", "VEC4"),
+                      ("u_ground_extent", "VEC4")),  # centre x, y, fade radius, unused
+            inputs=(("a_position", "VEC3"),),
+            varyings=(Varying("v_ground_position", "VEC3"),),
+            outputs=_DRAW_OUTPUTS,
+            interface_name="ground_iface",
+        ),
+        Program(
             name="static",
             vertex=_VERTEX_LIBS + ("static_vert.glsl",),
             fragment=_DRAW_FRAGMENT,

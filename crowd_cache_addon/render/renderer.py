@@ -23,6 +23,7 @@ from .interface import AGENT_TEXELS, BAKE_TEXELS, COLOUR_MODES, INSTANCE_TEXELS,
 
 MODES = ("cache", "skin", "baked", "static")
 BACKGROUND = (0.58, 0.62, 0.66, 1.0)
+GROUND = (0.44, 0.43, 0.40, 1.0)
 
 # Clothing-like colours; each agent takes one, a little lighter or darker.
 _PALETTE = np.array([
@@ -79,8 +80,12 @@ class DrawTiming:
 
 
 class CrowdRenderer:
-    def __init__(self, backend, character: Character, library: AnimationLibrary, capacity: int):
+    def __init__(self, backend, character: Character, library: AnimationLibrary, capacity: int,
+                 ground: bool = False):
+        """ground: also draw a ground quad under the crowd (offscreen renders; a viewport has
+        its own floor)."""
         self.backend = backend
+        self.ground = ground
         self.character = character
         self.library = library
         self.capacity = int(capacity)
@@ -178,7 +183,24 @@ class CrowdRenderer:
             data[:, 3, :3] = agent_tints(n)
             self._upload("agents", _row_texture(data, _rows(n, AGENT_TEXELS)))
             self._crowd_key = key
+            if self.ground:
+                self.backend.free(self._resources.pop("ground", None))
+                self._ground_mesh(crowd)
         return self._resources["agents"]
+
+    def _ground_mesh(self, crowd):
+        """A square under the crowd, a little below the character's feet, fading out far away."""
+        lo, hi = self.character.bounds()
+        xy = crowd.transforms[:, :2, 3]
+        centre = (xy.min(axis=0) + xy.max(axis=0)) / 2.0
+        radius = float(np.linalg.norm(xy.max(axis=0) - xy.min(axis=0))) / 2.0 + 4.0 * float(hi[2] - lo[2])
+        z = float(lo[2]) - 0.002 * float(hi[2] - lo[2])
+        # Large enough to reach the bottom of a low camera's view; it fades out by 2.5 radii.
+        corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float32) * 3.0 * radius + centre
+        positions = np.concatenate([corners, np.full((4, 1), z, dtype=np.float32)], axis=1)
+        self._resources["ground"] = self.backend.mesh(
+            {"a_position": positions}, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32))
+        self._ground_extent = np.array([centre[0], centre[1], 2.5 * radius, 0.0], dtype=np.float32)
 
     def _issue(self, *args, **kwargs):
         start = time.perf_counter()
@@ -265,6 +287,12 @@ class CrowdRenderer:
                     "u_colour_mode": COLOUR_MODES[colour_mode],
                     "u_vertex_count": self.character.vertex_count}
         mesh = self._mesh()
+        if self.ground:
+            self._issue(self._program("ground"), self._resources["ground"], "TRIS", 1, target, {},
+                        {"u_view_projection": camera.view_projection, "u_light": camera.light,
+                         "u_ground_colour": np.array(GROUND, np.float32),
+                         "u_background": np.array(BACKGROUND, np.float32),
+                         "u_ground_extent": self._ground_extent})
         textures = {"u_agents": agents, "u_instances": instances}
         if mode == "static":
             self._issue(self._program("static"), mesh, "TRIS", len(order), target, textures,

@@ -87,7 +87,7 @@ def render_sequence(character, library, backend, out, agents=1024, frames=(1, 48
                     source="") -> dict:
     """Render frames START..END inclusive into out/frame_NNNN.png and write the stats JSON."""
     check_options(agents, frames, cache_size, policy, planner, mode, resolution, view, colour, fps)
-    renderer = CrowdRenderer(backend, character, library, cache_size)  # refuses impossible caches
+    renderer = CrowdRenderer(backend, character, library, cache_size, ground=True)  # refuses impossible caches
     width, height = resolution
     if max(width, height) > backend.max_texture_size:
         raise SpecError(f"--resolution: {width}x{height} exceeds the GPU limit of {backend.max_texture_size}")

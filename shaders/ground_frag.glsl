@@ -1,0 +1,11 @@
+/* The ground fades into the background towards its edge, with a faint metre grid for scale. */
+void main()
+{
+  vec2 offset = v_ground_position.xy - u_ground_extent.xy;
+  float fade = smoothstep(0.35, 1.0, length(offset) / u_ground_extent.z);
+  vec2 cell = abs(fract(v_ground_position.xy + 0.5) - 0.5) / fwidth(v_ground_position.xy);
+  float line = 1.0 - clamp(min(cell.x, cell.y), 0.0, 1.0);
+  vec3 ground = u_ground_colour.rgb * (1.0 - 0.06 * line);
+  vec3 lit = shade(ground, vec3(0.0, 0.0, 1.0), true);
+  frag_colour = vec4(mix(lit, u_background.rgb, fade), 1.0);
+}

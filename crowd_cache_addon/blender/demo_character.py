@@ -3,7 +3,8 @@
 `build_demo` only adds data: an armature, one skinned mesh (Armature modifier, one vertex group
 per deform bone) and one slotted action per entry of DEMO_ACTIONS. Every action keys every bone,
 so assigning any of them poses the whole figure, and every action's slot is named after the
-armature, so assigning one through `animation_data.action` picks its slot by itself.
+armature, so assigning one through `animation_data.action` picks its slot by itself. Actions
+last the same time in seconds whatever the scene's frame rate (keys may fall between frames).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ def build_demo(scene=None, name="CrowdDemo"):
     _add_vertex_groups(mesh_obj, weights)
     scene.collection.objects.link(arm)
     scene.collection.objects.link(mesh_obj)
-    _add_actions(arm)
+    _add_actions(arm, frames_per_second=scene.render.fps / scene.render.fps_base)
     return arm
 
 
@@ -75,10 +76,11 @@ def _add_vertex_groups(mesh_obj, weights):
             group.add(np.flatnonzero(w == value).tolist(), float(value), "REPLACE")
 
 
-def _add_actions(arm):
+def _add_actions(arm, frames_per_second):
     anim = arm.animation_data_create()
     actions = []
     rest = {b.name: b.matrix_local.to_quaternion() for b in arm.data.bones}
+    scale = frames_per_second / demo_rig.FPS
     for spec in demo_rig.ACTIONS:
         action = bpy.data.actions.new(spec.name)
         action.use_fake_user = True  # only one action can be assigned; keep the others on save
@@ -88,7 +90,7 @@ def _add_actions(arm):
         actions.append(action)
         previous = {}
         for offset, rotations, hips_offset in demo_rig.key_poses(spec):
-            frame = FIRST_FRAME + offset
+            frame = FIRST_FRAME + offset * scale
             for bone_name in demo_rig.BONE_NAMES:
                 pose_bone = arm.pose.bones[bone_name]
                 x, y, z = np.radians(rotations.get(bone_name, (0.0, 0.0, 0.0)))
@@ -104,7 +106,7 @@ def _add_actions(arm):
             hips.location = rest["hips"].inverted() @ Vector(hips_offset)
             hips.keyframe_insert("location", frame=frame, group="hips")
         action.use_frame_range = True
-        action.frame_start, action.frame_end = FIRST_FRAME, FIRST_FRAME + spec.frames
+        action.frame_start, action.frame_end = FIRST_FRAME, FIRST_FRAME + spec.frames * scale
         action.use_cyclic = spec.loop
     anim.action = actions[0]
     for pose_bone in arm.pose.bones:  # the evaluated pose comes from the action; leave no stray values

@@ -170,6 +170,19 @@ def test_evaluated_mesh_is_the_skinned_mesh(demo):
     arm.animation_data.action = actions[DEMO_ACTIONS[0]]
 
 
+def test_action_lengths_are_seconds_at_any_frame_rate():
+    before = _new_ids()
+    scene = bpy.data.scenes.new("demo_character_30fps")
+    scene.render.fps, scene.render.fps_base = 30, 1.0
+    try:
+        build_demo(scene)
+        actions = _actions(before)
+        walk_frames = actions["walk"].frame_range[1] - actions["walk"].frame_range[0]
+        assert walk_frames / 30 == pytest.approx(1.25)
+    finally:
+        _remove_added(before)
+
+
 def test_feet_stay_on_the_ground(demo):
     # In-place actions: the lowest point touches the floor (within the sole's curve) except in a jump.
     scene, arm, body, actions = demo

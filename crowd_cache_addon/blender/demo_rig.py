@@ -130,9 +130,13 @@ def build_mesh():
     X = np.array([1.0, 0.0, 0.0])
 
     def add(part: Part, weigh):
+        """weigh(vertices, ring of each vertex, weights to fill) or the name of one rigid bone."""
         v, f, ring = _loft(part)
         w = np.zeros((len(v), len(DEFORM_BONES)))
-        weigh(v, ring, w)
+        if isinstance(weigh, str):
+            w[:, bone[weigh]] = 1.0
+        else:
+            weigh(v, ring, w)
         parts.append((v, f, w))
 
     # Torso from the crotch to the neck top: (z, y, half width, half depth).
@@ -150,8 +154,9 @@ def build_mesh():
 
     def weigh_torso(v, ring, w):
         z, ax = v[:, 2], np.abs(v[:, 0])
-        chain = _chain_weights(z, [0.0, 1.06, 1.27, 1.47, 1.58], ["hips", "spine", "chest", "neck", "head"], 0.06)
-        for k, name in enumerate(["hips", "spine", "chest", "neck", "head"]):
+        names = ["hips", "spine", "chest", "neck", "head"]
+        chain = _chain_weights(z, [0.0, 1.06, 1.27, 1.47, 1.58], names, 0.06)
+        for k, name in enumerate(names):
             w[:, bone[name]] = chain[:, k]
         # The outer shoulders ride on the clavicles, the buttocks partly on the thighs.
         for s, sign in (("L", 1.0), ("R", -1.0)):
@@ -170,9 +175,9 @@ def build_mesh():
     hy = -0.012 - 0.012 * np.cos(phi) * (np.sin(phi) < 0)
     hr = np.c_[0.084 * np.cos(phi), 0.099 * np.cos(phi)]
     hr[0] = hr[-1] = 0.0
-    add(Part(np.c_[np.zeros(13), hy, hz], hr, X, 18), lambda v, ring, w: w.__setitem__((slice(None), bone["head"]), 1.0))
+    add(Part(np.c_[np.zeros(13), hy, hz], hr, X, 18), "head")
     nose = _capped([(0.0, -0.098, 1.648), (0.0, -0.118, 1.636)], [(0.014, 0.012), (0.009, 0.007)], 0.005, 0.008, 2)
-    add(Part(*nose, X, 8), lambda v, ring, w: w.__setitem__((slice(None), bone["head"]), 1.0))
+    add(Part(*nose, X, 8), "head")
 
     for s, sx in (("L", 1.0), ("R", -1.0)):
         # Arm: shoulder joint to wrist, one tube so the elbow bends smoothly.
@@ -185,8 +190,9 @@ def build_mesh():
         tc = np.concatenate([[-1.0] * 3, t, [t[-1] + 1.0] * 3])  # arc length of each ring
 
         def weigh_arm(v, ring, w, s=s, tc=tc, arc=arc):
-            chain = _chain_weights(tc[ring], [0.0, arc[1], arc[2] - 0.01], [f"upper_arm.{s}", f"forearm.{s}", f"hand.{s}"], 0.04)
-            for k, name in enumerate([f"upper_arm.{s}", f"forearm.{s}", f"hand.{s}"]):
+            names = [f"upper_arm.{s}", f"forearm.{s}", f"hand.{s}"]
+            chain = _chain_weights(tc[ring], [0.0, arc[1], arc[2] - 0.01], names, 0.04)
+            for k, name in enumerate(names):
                 w[:, bone[name]] = chain[:, k]
 
         add(Part(c, r, X, 12), weigh_arm)
@@ -196,9 +202,9 @@ def build_mesh():
                        (0.74, 0.013, 0.036)])
         hc = np.c_[sx * (0.25 + 0.07 * (0.88 - hp[:, 0])), -0.005 * (0.88 - hp[:, 0]) / 0.16, hp[:, 0]]
         c, r = _capped(hc, hp[:, 1:], 0.01, 0.02)
-        add(Part(c, r, X, 12), lambda v, ring, w, s=s: w.__setitem__((slice(None), bone[f"hand.{s}"]), 1.0))
+        add(Part(c, r, X, 12), f"hand.{s}")
         c, r = _capped([(sx * 0.247, -0.030, 0.855), (sx * 0.245, -0.048, 0.815)], [(0.011, 0.011), (0.009, 0.009)], 0.005, 0.01, 2)
-        add(Part(c, r, X, 8), lambda v, ring, w, s=s: w.__setitem__((slice(None), bone[f"hand.{s}"]), 1.0))
+        add(Part(c, r, X, 8), f"hand.{s}")
 
         # Leg: hip joint to ankle.
         joints = [_HEAD[f"thigh.{s}"], _HEAD[f"shin.{s}"], _HEAD[f"foot.{s}"]]

@@ -1,0 +1,27 @@
+"""One benchmark section in its own process: python -m crowd_cache_addon.bench NAME PARAMS.json OUT.json
+
+The bench command starts one of these per section, so that moderngl's standalone context and
+Blender never share a process and a crash in one section leaves the others' results.
+"""
+
+import importlib
+import json
+import sys
+
+MODULES = {"memory": "memory", "skin_ops": "simulation", "planner": "simulation",
+           "blender_way": "blender_way", "project_way": "gpu", "figure4": "gpu", "scalability": "gpu"}
+
+
+def main(argv) -> int:
+    name, params_path, out_path = argv
+    module = importlib.import_module(f".{MODULES[name]}", __package__)
+    with open(params_path, encoding="utf-8") as f:
+        params = json.load(f)
+    result = module.SECTIONS[name](params)
+    with open(out_path, "w", encoding="utf-8") as f:
+        json.dump(result, f)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

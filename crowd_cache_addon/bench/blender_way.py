@@ -1,0 +1,104 @@
+"""Blender's own way to animate the same crowd: one armature object and one armature-deformed mesh
+object per agent, each agent's action, offset and speed on an NLA strip. Per frame we time
+`scene.frame_set` (Blender evaluates every armature and deforms every mesh on the CPU) and reading
+the deformed positions back (`evaluated_get` + `foreach_get`), as an exporter or a custom drawer
+would. Copies share the template's armature, mesh and action data, as a user duplicating linked
+objects would. Runs in its own process (bpy only, no GPU).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .common import FPS, action_table, median, uniform_crowd
+
+FIRST_FRAME = 1  # the demo's actions start at scene frame 1
+
+
+def _template():
+    import bpy
+
+    from ..blender import sources
+
+    scene = sources.open_source("demo")
+    arm = next(o for o in scene.objects if o.type == "ARMATURE")
+    body = next(o for o in scene.objects if o.type == "MESH" and o.parent == arm)
+    for obj in (body, arm):
+        scene.collection.objects.unlink(obj)
+    scene.render.fps, scene.render.fps_base = int(FPS), 1.0
+    return bpy, scene, arm, body
+
+
+def _add_agent(bpy, scene, arm, body, index, action, offset, speed, transform, last_frame):
+    agent = arm.copy()
+    agent.name = f"agent{index:05d}"
+    agent.animation_data.action = None
+    matrix = np.eye(4)
+    matrix[:3] = transform
+    agent.matrix_world = [list(row) for row in matrix]
+    mesh = body.copy()
+    mesh.name = f"agent{index:05d}_body"
+    mesh.parent = agent
+    mesh.modifiers["Armature"].object = agent
+    scene.collection.objects.link(agent)
+    scene.collection.objects.link(mesh)
+    # Scene frame f plays action frame FIRST_FRAME + 24 * offset + speed * (f - FIRST_FRAME)
+    # (modulo the action's length), as the project's crowd does at time (f - FIRST_FRAME) / fps.
+    track = agent.animation_data.nla_tracks.new()
+    strip = track.strips.new(action.name, FIRST_FRAME, action)
+    strip.action_slot = action.slots[0]
+    length = action.frame_range[1] - action.frame_range[0]
+    strip.scale = 1.0 / speed
+    start = FIRST_FRAME - FPS * offset / speed
+    strip.repeat = math.ceil((last_frame - start) / (length / speed)) + 1
+    strip.frame_start_ui = start
+    strip.extrapolation = "HOLD"
+    return mesh
+
+
+def blender_way(params: dict) -> dict:
+    bpy, scene, arm, body = _template()
+    table = action_table()
+    actions = [bpy.data.actions[a.name] for a in table.actions]
+    counts = sorted(params["agents"])
+    crowd = uniform_crowd(table, counts[-1])
+    frames = params["warm"] + params["frames"]
+    last_frame = FIRST_FRAME + frames + 1
+    meshes, out = [], {"frames_timed": params["frames"], "agents": {}}
+    for count in counts:
+        start = time.perf_counter()
+        for i in range(len(meshes), count):
+            meshes.append(_add_agent(bpy, scene, arm, body, i, actions[crowd.action[i]], crowd.offset[i],
+                                     crowd.speed[i], crowd.transforms[i], last_frame))
+        build_s = time.perf_counter() - start
+        vertices = len(body.data.vertices)
+        buffer = np.empty((count, vertices * 3), dtype=np.float32)
+        frame_set_ms, read_ms, moved = [], [], []
+        for f in range(frames):
+            t0 = time.perf_counter()
+            scene.frame_set(FIRST_FRAME + f)
+            t1 = time.perf_counter()
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            for i, mesh in enumerate(meshes):
+                mesh.evaluated_get(depsgraph).data.vertices.foreach_get("co", buffer[i])
+            t2 = time.perf_counter()
+            if f >= params["warm"]:
+                frame_set_ms.append((t1 - t0) * 1e3)
+                read_ms.append((t2 - t1) * 1e3)
+            if f:
+                moved.append(float(np.abs(buffer[0] - previous).max()))
+            previous = buffer[0].copy()
+        total = [a + b for a, b in zip(frame_set_ms, read_ms)]
+        out["agents"][str(count)] = {
+            "build_s": build_s, "frame_set_ms": median(frame_set_ms), "readback_ms": median(read_ms),
+            "total_ms": median(total), "per_agent_ms": median(total) / count,
+            "deforms": bool(max(moved, default=0.0) > 0.0)}
+    out["vertices"] = len(body.data.vertices)
+    out["blender"] = bpy.app.version_string
+    return out
+
+
+SECTIONS = {"blender_way": blender_way}

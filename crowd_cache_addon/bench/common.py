@@ -1,0 +1,80 @@
+"""What every benchmark section shares: the action set, the crowds, profiles and small statistics.
+
+The Figure 4 action set is the demo character's five looping actions (the one-shot jump is left
+out: it clamps at its end, so over a run its agents would pile up on one key), each sampled at the
+rate that gives it the keyframe count below, 117 keys in all as in the paper.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..blender import demo_rig
+from ..core.animation import Action, ActionTable
+from ..core.crowd import Crowd, scatter
+
+FIGURE4_KEYS = {"walk": 19, "run": 11, "idle": 43, "wave": 29, "cheer": 15}
+FPS = 24.0
+CACHE_SIZES = [0, 8, 16, 32, 64, 96, 117, 128]
+# (policy, planner) pairs of the cache curves; 'opt' sees the next OPT_LOOKAHEAD frames.
+CURVES = [("lru", "paper"), ("nfu", "paper"), ("clock", "paper"), ("opt", "paper"), ("lru", "coherent")]
+OPT_LOOKAHEAD = 24
+
+
+def curve_name(policy: str, planner: str) -> str:
+    return policy if planner == "paper" else f"{planner} ({policy})"
+
+
+def action_rates() -> dict[str, float]:
+    """Keyframes per second of each action so that it is sampled at FIGURE4_KEYS keyframes."""
+    specs = {spec.name: spec for spec in demo_rig.ACTIONS}
+    return {name: (keys - 1) / (specs[name].frames / demo_rig.FPS) for name, keys in FIGURE4_KEYS.items()}
+
+
+def action_table() -> ActionTable:
+    """The same action set without Blender (for the simulator sections)."""
+    rates = action_rates()
+    return ActionTable([Action(name, keys, rates[name]) for name, keys in FIGURE4_KEYS.items()])
+
+
+def load_figure4_character():
+    """(Character, AnimationLibrary) of the demo with the Figure 4 action set (needs bpy)."""
+    from .. import api
+
+    character, library = api.load_character("demo", actions=list(FIGURE4_KEYS), rates=action_rates())
+    counts = [a.keyframes for a in library.actions]
+    assert counts == list(FIGURE4_KEYS.values()), counts
+    return character, library
+
+
+def uniform_crowd(table: ActionTable, agents: int, seed: int = 0, spacing: float = 1.0) -> Crowd:
+    """The paper's worst case: random actions, offsets over the whole action, speeds 0.8-1.25
+    (the crowd of the `render` command)."""
+    return scatter(table, agents, seed=seed, spacing=spacing, speed_range=(0.8, 1.25))
+
+
+def block_crowd(table: ActionTable, agents: int, phases: int = 3, seed: int = 0, spacing: float = 1.0) -> Crowd:
+    """A coherent crowd: marching blocks, one per (action, phase): every agent of a block plays
+    the same action from the same offset at the same speed."""
+    base = scatter(table, agents, seed=seed, spacing=spacing)
+    block = np.arange(agents) * (len(table) * phases) // max(agents, 1)  # contiguous blocks
+    action = (block % len(table)).astype(np.int32)
+    durations = np.array([a.duration for a in table.actions])
+    offset = (block // len(table)) / phases * durations[action]
+    return Crowd(action, offset, np.ones(agents), base.transforms)
+
+
+def spacing_for(character) -> float:
+    """Grid spacing for a character (as the render command spaces its crowd)."""
+    lo, hi = character.bounds()
+    return 1.3 * max(float(hi[0] - lo[0]), float(hi[1] - lo[1]), 0.45 * float(hi[2] - lo[2]))
+
+
+def median(values) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
+
+
+def ratio(a, b) -> float | None:
+    return None if a is None or b is None or b == 0 else float(a / b)
+

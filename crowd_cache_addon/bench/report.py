@@ -1,0 +1,265 @@
+"""From the sections' results: the targets of issue 6, the PNG plots and the printed table."""
+
+from __future__ import annotations
+
+import os
+
+from .common import FIGURE4_KEYS, ratio
+
+KEYS = sum(FIGURE4_KEYS.values())
+PAPER_SCALABILITY_FPS = {"skin": 5.0, "cache 64": 8.0, "cache 128": 10.0}
+
+
+def _result(sections, name):
+    return (sections.get(name) or {}).get("result")
+
+
+def warm_run(configuration: dict) -> dict | None:
+    """The LRU cache at the working-set size (every key the crowd uses: 117), or the largest run."""
+    runs = configuration["curves"].get("lru") or next(iter(configuration["curves"].values()))
+    exact = [r for r in runs if r["capacity"] == KEYS]
+    return exact[0] if exact else max(runs, key=lambda r: r["capacity"])
+
+
+def targets(sections: dict) -> list[dict]:
+    rows = []
+
+    def add(name, measured, target=None, better="higher", note=""):
+        met = None
+        if target is not None and measured is not None:
+            met = measured >= target if better == "higher" else measured <= target
+        rows.append({"name": name, "measured": measured, "target": target, "better": better,
+                     "met": met, "note": note})
+
+    figure4 = _result(sections, "figure4")
+    for config, data in (figure4 or {}).get("configurations", {}).items():
+        warm, ref = warm_run(data), data["reference"]
+        # Judged only on the issue's own configuration; smaller profiles just report.
+        judged = config == "vertex-bound" and figure4["agents"] == 1024 and warm["capacity"] == KEYS
+        label = f"warm cache ({warm['capacity']} slots) vs"
+        add(f"{label} skinning, {config}", ratio(warm["fps"], ref["skin"]["fps"]), 2.5 if judged else None)
+        add(f"{label} baked, {config}", ratio(warm["fps"], ref["baked"]["fps"]), 0.95 if judged else None)
+        add(f"{label} static, {config}", ratio(warm["fps"], ref["static"]["fps"]), 0.9 if judged else None)
+    blender, project = _result(sections, "blender_way"), _result(sections, "project_way")
+    if blender and project:
+        common = sorted(set(blender["agents"]) & set(project["agents"]), key=int)
+        if common:
+            n = common[-1]
+            b, p = blender["agents"][n]["total_ms"], project["agents"][n]
+            add(f"Blender's frame_set + read-back / this project's own CPU time, {n} agents",
+                ratio(b, p["own_cpu_ms"]), 50.0 if n == "1024" else None,
+                note="own CPU: planning, per-frame uploads and draw set-up; not the driver's draw calls")
+            add(f"Blender's frame_set + read-back / this project's CPU time with draw calls, {n} agents",
+                ratio(b, p["cpu_ms"]), note="on llvmpipe the draw calls run the vertex stage")
+            add(f"Blender's frame_set + read-back / this project's whole frame, {n} agents", ratio(b, p["frame_ms"]))
+    planner = _result(sections, "planner")
+    if planner:
+        for agents, row in planner["agents"].items():
+            for name, data in row.items():
+                add(f"planner '{name}' ms per frame, {agents} agents", data["plan_ms_median"],
+                    5.0 if agents == "10000" else None, better="lower")
+    return rows
+
+
+# -- plots -------------------------------------------------------------------------------------
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 10, "axes.grid": True, "grid.alpha": 0.3})
+    return plt
+
+
+def _save(fig, out, name, written):
+    path = os.path.join(out, name)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    written.append(name)
+
+
+REFERENCE_STYLE = {"static": ("0.35", ":"), "baked": ("tab:green", "--"), "skin": ("tab:red", "--")}
+
+
+def plots(sections: dict, out: str) -> list[str]:
+    plt = _pyplot()
+    written: list[str] = []
+    figure4 = _result(sections, "figure4")
+    if figure4:
+        configs = figure4["configurations"]
+        fig, axes = plt.subplots(1, len(configs), figsize=(6 * len(configs), 4.4), squeeze=False)
+        for ax, (config, data) in zip(axes[0], configs.items()):
+            for name, runs in data["curves"].items():
+                ax.plot([r["capacity"] for r in runs], [r["fps"] for r in runs], marker="o", ms=4, label=name)
+            for mode, run in data["reference"].items():
+                colour, style = REFERENCE_STYLE[mode]
+                ax.axhline(run["fps"], color=colour, ls=style, label=f"{mode} ({run['fps']:.2f} fps)")
+            width, height = data["resolution"]
+            ax.set(title=f"{config}, {width}x{height}, {figure4['agents']} agents",
+                   xlabel="cache size (keyframe meshes)", ylabel="frames per second")
+            ax.legend(fontsize=8)
+        _save(fig, out, "bench_figure4.png", written)
+        plt.close(fig)
+    skin = _result(sections, "skin_ops")
+    if skin:
+        crowds = skin["crowds"]
+        fig, axes = plt.subplots(1, len(crowds), figsize=(6 * len(crowds), 4.4), squeeze=False)
+        for ax, (crowd, data) in zip(axes[0], crowds.items()):
+            for i, (name, values) in enumerate(data["curves"].items()):
+                ax.plot(skin["cache_sizes"], [v["skin_ops"] for v in values], marker="o", ms=4,
+                        ls=("-", "--", "-.", ":", "-")[i % 5], label=name)
+            ax.set_yscale("symlog", linthresh=10)
+            ax.set(title=f"{crowd} crowd ({data['groups']} distinct action/offset groups)",
+                   xlabel="cache size (keyframe meshes)", ylabel="skinning operations per frame")
+            ax.legend(fontsize=8)
+        _save(fig, out, "bench_skin_ops.png", written)
+        plt.close(fig)
+    scal = _result(sections, "scalability")
+    if scal:
+        names = list(scal["runs"])
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+        axes[0].bar(names, [scal["runs"][n]["fps"] for n in names], color="tab:blue")
+        axes[0].set(title=f"{scal['agents']:,} agents, {scal['vertices']:,} vertices", ylabel="frames per second")
+        x = range(len(names))
+        axes[1].bar([i - 0.2 for i in x], [scal["speedup_vs_skin"][n] for n in names], 0.4, label="this project")
+        paper = [ratio(PAPER_SCALABILITY_FPS.get(n), PAPER_SCALABILITY_FPS["skin"]) for n in names]
+        axes[1].bar([i + 0.2 for i in x], [p or 0 for p in paper], 0.4, label="paper (8800 GTX)")
+        axes[1].set_xticks(list(x), names)
+        axes[1].set(title="speed-up over skinning every agent", ylabel="x")
+        axes[1].legend(fontsize=8)
+        _save(fig, out, "bench_scalability.png", written)
+        plt.close(fig)
+    blender, project = _result(sections, "blender_way"), _result(sections, "project_way")
+    if blender and project:
+        fig, ax = plt.subplots(figsize=(6.5, 4.4))
+        b = sorted(blender["agents"], key=int)
+        p = sorted(project["agents"], key=int)
+        ax.plot([int(n) for n in b], [blender["agents"][n]["total_ms"] for n in b], "o-", color="tab:red",
+                label="Blender: frame_set + read-back")
+        ax.plot([int(n) for n in b], [blender["agents"][n]["frame_set_ms"] for n in b], "o:", color="tab:red",
+                label="Blender: frame_set alone")
+        for key, style, label in (("frame_ms", "s-", "this project: whole frame (llvmpipe)"),
+                                  ("cpu_ms", "s--", "this project: CPU incl. draw calls"),
+                                  ("own_cpu_ms", "s:", "this project: own CPU (plan, uploads)")):
+            ax.plot([int(n) for n in p], [project["agents"][n][key] for n in p], style, color="tab:blue", label=label)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set(title="per-frame time against Blender's armature crowd", xlabel="agents", ylabel="ms per frame")
+        ax.legend(fontsize=8)
+        _save(fig, out, "bench_blender.png", written)
+        plt.close(fig)
+    planner = _result(sections, "planner")
+    if planner:
+        fig, ax = plt.subplots(figsize=(6.5, 4.4))
+        agents = sorted(planner["agents"], key=int)
+        for name in planner["agents"][agents[0]]:
+            ax.plot([int(a) for a in agents], [planner["agents"][a][name]["plan_ms_median"] for a in agents],
+                    "o-", label=f"Planner.plan, {name}")
+        first = next(iter(planner["agents"][agents[0]]))
+        ax.plot([int(a) for a in agents], [planner["agents"][a][first]["states_ms_median"] for a in agents],
+                "o:", color="0.4", label="agent states (states_at)")
+        ax.axhline(5.0, color="tab:red", ls="--", label="target at 10,000 agents: 5 ms")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set(title=f"planner time per frame (cache {planner['cache_size']}, LRU)", xlabel="agents",
+               ylabel="ms per frame (median)")
+        ax.legend(fontsize=8)
+        _save(fig, out, "bench_planner.png", written)
+        plt.close(fig)
+    return written
+
+
+# -- the printed table -------------------------------------------------------------------------
+
+def _fmt(value, digits=2):
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int) or (isinstance(value, float) and value.is_integer() and abs(value) >= 100):
+        return f"{int(value):,}"
+    return f"{value:.{digits}f}"
+
+
+def markdown(headers, rows) -> str:
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def tables(results: dict) -> str:
+    sections = results["sections"]
+    parts = []
+    for name, record in sections.items():
+        if "error" in record:
+            parts.append(f"## {name}\nnot run: {record['error']}")
+    figure4 = _result(sections, "figure4")
+    if figure4:
+        for config, data in figure4["configurations"].items():
+            names = list(data["curves"])
+            sizes = [r["capacity"] for r in next(iter(data["curves"].values()))]
+            rows = [[s] + [_fmt(data["curves"][n][i]["fps"]) for n in names]
+                    + [_fmt(data["curves"][names[0]][i]["skin_ops"], 0)] for i, s in enumerate(sizes)]
+            rows += [[mode, *([_fmt(run["fps"])] * len(names)), _fmt(run["skin_ops"], 0)]
+                     for mode, run in data["reference"].items()]
+            w, h = data["resolution"]
+            parts.append(f"## Figure 4, {config} ({w}x{h}, {figure4['agents']} agents): frames per second\n"
+                         + markdown(["cache size", *names, f"skin ops ({names[0]})"], rows))
+    skin = _result(sections, "skin_ops")
+    if skin:
+        for crowd, data in skin["crowds"].items():
+            names = list(data["curves"])
+            rows = [[s] + [_fmt(data["curves"][n][i]["skin_ops"], 1) for n in names]
+                    for i, s in enumerate(skin["cache_sizes"])]
+            parts.append(f"## Skinning operations per frame, {crowd} crowd ({skin['agents']} agents, "
+                         f"{data['groups']} groups, {skin['frames']} frames)\n"
+                         + markdown(["cache size", *names], rows))
+    scal = _result(sections, "scalability")
+    if scal:
+        rows = [[n, _fmt(r["fps"], 3), _fmt(r["frame_ms"], 0), _fmt(scal["speedup_vs_skin"][n]),
+                 _fmt(PAPER_SCALABILITY_FPS.get(n), 0),
+                 _fmt(ratio(PAPER_SCALABILITY_FPS.get(n), PAPER_SCALABILITY_FPS["skin"]))]
+                for n, r in scal["runs"].items()]
+        w, h = scal["resolution"]
+        parts.append(f"## Scalability: {scal['agents']:,} agents of {scal['vertices']:,} vertices, {w}x{h}\n"
+                     + markdown(["run", "fps", "ms/frame", "x skin", "paper fps", "paper x skin"], rows))
+    blender, project = _result(sections, "blender_way"), _result(sections, "project_way")
+    if blender or project:
+        counts = sorted(set((blender or {}).get("agents", {})) | set((project or {}).get("agents", {})), key=int)
+        rows = []
+        for n in counts:
+            b = (blender or {}).get("agents", {}).get(n, {})
+            p = (project or {}).get("agents", {}).get(n, {})
+            rows.append([n, _fmt(b.get("frame_set_ms"), 1), _fmt(b.get("readback_ms"), 1), _fmt(b.get("total_ms"), 1),
+                         _fmt(p.get("own_cpu_ms")), _fmt(p.get("cpu_ms"), 1), _fmt(p.get("frame_ms"), 1),
+                         _fmt(ratio(b.get("total_ms"), p.get("own_cpu_ms")), 0)])
+        parts.append("## Blender's own way vs this project (ms per frame, medians)\n" + markdown(
+            ["agents", "Blender frame_set", "Blender read-back", "Blender total", "project own CPU",
+             "project CPU + draw calls", "project whole frame", "Blender total / own CPU"], rows))
+    memory = _result(sections, "memory")
+    if memory:
+        rows = [[name, r["bytes_per_slot"], f"{r['bytes']:,}", _fmt(r["mib"])] for name, r in memory["caches"].items()]
+        t = memory["animation_texture"]
+        rows.append([f"animation texture ({t['layers']} x {t['height']} x {t['width']} RGBA32F)", "",
+                     f"{t['bytes']:,}", _fmt(t["mib"], 3)])
+        paper = memory["paper"]
+        parts.append(f"## Memory ({memory['bytes_per_cached_vertex']} bytes per cached vertex; paper: "
+                     f"{paper['uncompressed_mib']} MiB / {paper['compressed_mib']} MiB for {paper['meshes']} "
+                     f"meshes of {paper['vertices']:,} vertices)\n"
+                     + markdown(["what", "bytes per slot", "bytes", "MiB"], rows))
+    planner = _result(sections, "planner")
+    if planner:
+        names = list(next(iter(planner["agents"].values())))
+        rows = [[f"{int(a):,}"] + [f"{_fmt(row[n]['plan_ms_median'], 3)} (max {_fmt(row[n]['plan_ms_max'], 2)})"
+                                    for n in names] + [_fmt(row[names[0]]["states_ms_median"], 3)]
+                for a, row in planner["agents"].items()]
+        parts.append(f"## Planner ms per frame (median, cache {planner['cache_size']}, LRU)\n"
+                     + markdown(["agents", *names, "agent states"], rows))
+    if results.get("targets"):
+        rows = [[t["name"], _fmt(t["measured"]),
+                 "" if t["target"] is None else (">= " if t["better"] == "higher" else "<= ") + _fmt(t["target"]),
+                 {True: "met", False: "MISSED", None: "report"}[t["met"]]] for t in results["targets"]]
+        parts.append("## Targets\n" + markdown(["measure", "measured", "target", ""], rows))
+    return "\n\n".join(parts)

@@ -1,0 +1,45 @@
+"""`bench --tiny`: every section runs (each in its own process) and results.json, the plots and the
+table have what docs/benchmarks.md reads. No timing is asserted."""
+
+import json
+import subprocess
+import sys
+
+from conftest import ROOT
+
+SECTIONS = {"memory", "skin_ops", "planner", "blender_way", "project_way", "figure4", "scalability"}
+
+
+def test_tiny_bench_writes_results(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "crowd_cache_addon", "bench", "--tiny", "--out", str(tmp_path)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert {"profile", "machine", "software", "sections", "targets", "plots"} <= set(results)
+    assert set(results["sections"]) == SECTIONS
+    for name, record in results["sections"].items():
+        assert "error" not in record, (name, record.get("error"))
+    sections = {name: record["result"] for name, record in results["sections"].items()}
+
+    figure4 = sections["figure4"]
+    assert figure4["character"]["keys"] == 117
+    for config in figure4["configurations"].values():
+        assert set(config["reference"]) == {"static", "baked", "skin"}
+        for runs in config["curves"].values():
+            assert [r["capacity"] for r in runs] == [0, 8]
+            assert all(r["fps"] > 0 for r in runs)
+        assert config["reference"]["skin"]["skin_ops"] == figure4["agents"]
+    assert set(sections["skin_ops"]["crowds"]) == {"uniform", "block"}
+    # Deterministic: without a cache every agent is skinned every frame.
+    for crowd in sections["skin_ops"]["crowds"].values():
+        assert all(curve[0]["skin_ops"] == 32 for curve in crowd["curves"].values())
+    assert sections["memory"]["paper_case"]["mib"] == 128 * 2100 * 16 / 2**20
+    assert all(r["deforms"] for r in sections["blender_way"]["agents"].values())
+    assert set(sections["scalability"]["runs"]) == {"skin", "cache 8", "cache 16"}
+    assert sections["planner"]["agents"]["100"]["paper"]["plan_ms_median"] > 0
+
+    assert {t["name"].split(",")[0] for t in results["targets"]} >= {"warm cache (8 slots) vs skinning"}
+    for plot in ("bench_figure4.png", "bench_skin_ops.png", "bench_scalability.png", "bench_blender.png",
+                 "bench_planner.png"):
+        assert plot in results["plots"] and (tmp_path / plot).stat().st_size > 0
+    assert "## Targets" in done.stdout

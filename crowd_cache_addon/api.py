@@ -122,7 +122,7 @@ def bpy_depsgraph():
 # Operators and the draw handler call these; tests call them directly. Imports are lazy (bpy).
 # =================================================================================================
 
-BAKED_VERTEX_BYTES = 32  # one baked vertex in the keyframe cache: position + normal, 2 RGBA32F texels
+VIEWPORT_COLOURS = {'ACTION': "action", 'CACHE': "state", 'PLAIN': "plain"}  # ui enum -> renderer
 
 
 def add_crowd(scene, character=None, name: str = "Crowd"):
@@ -181,14 +181,28 @@ def rebuild_crowd(scene, crowd):
 
 def make_planner(crowd, library, character):
     from .core.planner import Planner
+    from .render.cache_layout import BYTES_PER_ENTRY
 
     return Planner(library.table, int(crowd.cache_size), crowd.policy.lower(), crowd.planner.lower(),
-                   bytes_per_key=character.vertex_count * BAKED_VERTEX_BYTES)
+                   bytes_per_key=character.vertex_count * BYTES_PER_ENTRY)
 
 
-def render_plan(context, crowd, rt, plan, agents):
-    """Draw one planned frame; a no-op until the renderer (crowd_cache_addon/render) plugs in."""
-    return False
+def new_viewport_renderer(crowd, rt):
+    """The crowd's renderer, owner of its GPU objects (made lazily on its first draw)."""
+    from .render import viewport
+
+    return viewport.new_renderer(rt.character, rt.library, int(crowd.cache_size))
+
+
+def render_plan(crowd, rt, plan, agents, camera=None):
+    """Draw one planned frame into the bound framebuffer (camera None: the current 3D view's)."""
+    from .core.errors import CrowdCacheError
+    from .render import viewport
+
+    reason = viewport.draw_crowd(rt.renderer, plan, agents, mode="cache",
+                                 colour_mode=VIEWPORT_COLOURS[crowd.colour_mode], camera=camera)
+    if reason:
+        raise CrowdCacheError(reason)
 
 
 def clear_cache(scene, crowd):
@@ -215,7 +229,9 @@ def cache_bytes(scene, crowd) -> int:
         vertices = sum(len(obj.data.vertices) for obj in deforming_meshes(scene, crowd.character))
     else:
         vertices = 0
-    return int(crowd.cache_size) * vertices * BAKED_VERTEX_BYTES
+    from .render.cache_layout import BYTES_PER_ENTRY
+
+    return int(crowd.cache_size) * vertices * BYTES_PER_ENTRY
 
 
 # =================================================================================================

@@ -1,11 +1,13 @@
 """The viewport entry point: plan (and render) every crowd of the scene, once per scene frame.
 
-`draw_crowds(context)` is what the SpaceView3D POST_VIEW draw handler calls, and what headless
-tests call inside an offscreen buffer. It resolves crowds from the scene's settings on every call
-(no Blender data is kept between calls), computes one plan per crowd per scene frame (redraws and
-other viewports in the same frame reuse it, as the keyframe cache is a per-frame decision), hands
-it to the renderer, and never raises: a crowd that fails shows its one-line error in the panel and
-is skipped, and unexpected exceptions are counted for tests (state.counters["callback_errors"]).
+`draw_crowds(context, camera=None)` is what the SpaceView3D POST_VIEW draw handler calls, and what
+headless tests call inside an offscreen buffer (passing a render.camera.Camera). It resolves crowds
+from the scene's settings on every call (no Blender data is kept between calls), computes one plan
+per crowd per scene frame (redraws and other viewports in the same frame reuse it, as the keyframe
+cache is a per-frame decision), hands it to the renderer, and never raises: a crowd that fails
+shows its one-line error in the panel and is skipped, and unexpected exceptions are counted for
+tests (state.counters["callback_errors"]). With no 3D view and no camera (background mode,
+scripts) crowds are planned and their statistics kept, but nothing touches the GPU.
 """
 
 from __future__ import annotations
@@ -53,14 +55,14 @@ def ensure_planner(crowd, rt):
 
         rt.planner = api.make_planner(crowd, rt.library, rt.character)
         rt.planner_key = key
+        rt.free_gpu()  # the GPU cache must start as empty as the new planner's
         rt.plan = rt.frame = None
     return rt.planner
 
 
-def plan_frame(context, scene, crowd, rt):
+def plan_frame(context, scene, crowd, rt, planner):
     """The FramePlan of the scene's current frame, computed once per frame."""
     frame = scene.frame_current + scene.frame_subframe
-    planner = ensure_planner(crowd, rt)
     if crowd.source == 'SCATTER' and rt.crowd_key != scatter_key(crowd):
         rt.plan = None
     if rt.plan is not None and rt.frame == frame:
@@ -78,7 +80,7 @@ def plan_frame(context, scene, crowd, rt):
     return rt.plan, agents
 
 
-def draw_crowd(context, scene, crowd, rt) -> bool:
+def draw_crowd(context, scene, crowd, rt, camera=None) -> bool:
     problem = crowd_problem(scene, crowd)
     if problem:
         rt.error = problem
@@ -89,12 +91,19 @@ def draw_crowd(context, scene, crowd, rt) -> bool:
         return False
     if rt.library is None:  # the last build failed: its error stays until the settings change
         return False
-    start = time.perf_counter()
-    plan, agents = plan_frame(context, scene, crowd, rt)
     from .. import api
 
-    api.render_plan(context, crowd, rt, plan, agents)
-    rt.stats = dict(plan.stats.as_dict(), agents=len(agents),
+    start = time.perf_counter()
+    drawn = camera is not None or getattr(context, "region_data", None) is not None
+    planner = ensure_planner(crowd, rt)
+    if drawn and rt.renderer is None:
+        rt.renderer = api.new_viewport_renderer(crowd, rt)
+        planner.reset()  # a new GPU cache is empty, so the planner's must be too
+        rt.plan = None
+    plan, agents = plan_frame(context, scene, crowd, rt, planner)
+    if drawn:
+        api.render_plan(crowd, rt, plan, agents, camera)
+    rt.stats = dict(plan.stats.as_dict(), agents=len(agents), drawn=drawn,
                     ms=(time.perf_counter() - start) * 1000.0)
     rt.error = ""
     return True
@@ -106,8 +115,9 @@ def _extract_key(crowd) -> tuple:
     return api.extract_key(crowd)
 
 
-def draw_crowds(context) -> int:
-    """Plan and draw every shown crowd of the context's scene; returns how many were drawn."""
+def draw_crowds(context, camera=None) -> int:
+    """Plan and draw every shown crowd of the context's scene; returns how many went through
+    without a problem (planned, and drawn where there is a view or a camera)."""
     state.counters["draw_calls"] += 1
     drawn = 0
     try:
@@ -122,7 +132,7 @@ def draw_crowds(context) -> int:
             continue
         rt = state.runtime(scene, crowd)
         try:
-            drawn += draw_crowd(context, scene, crowd, rt)
+            drawn += draw_crowd(context, scene, crowd, rt, camera)
         except CrowdCacheError as error:
             rt.error = str(error)
         except Exception as error:  # a bug of ours: never let it out of a draw callback

@@ -46,13 +46,13 @@ def test_register_and_unregister_twice_are_harmless():
     counts, debug = registered_counts()
     assert counts == {"class": 20, "property": 1, "app_handler": 4, "draw_handler": 1, "timer": 0}
     assert debug["classes_in_blender"] == 20 and debug["app_handlers_in_blender"] == 4
-    assert hasattr(bpy.types, "CROWDCACHE_PT_main") and debug["scene_property"]
+    assert hasattr(bpy.types, "CROWD_CACHE_PT_main") and debug["scene_property"]
     crowd_cache_addon.unregister()
     crowd_cache_addon.unregister()
     counts, debug = registered_counts()
     assert counts == NOTHING
     assert debug["classes_in_blender"] == 0 and debug["app_handlers_in_blender"] == 0
-    assert not hasattr(bpy.types, "CROWDCACHE_PT_main") and not debug["scene_property"]
+    assert not hasattr(bpy.types, "CROWD_CACHE_PT_main") and not debug["scene_property"]
 
 
 def test_register_failing_halfway_leaves_nothing(monkeypatch):
@@ -236,3 +236,39 @@ def test_points_source_reads_attributes(empty_file):
                        atol=1e-6)
     assert draw_handler.draw_crowds(bpy.context) == 1
     assert state.runtime(scene, crowd).stats["agents"] == 3
+
+
+def test_offscreen_draw_through_the_handler_function(demo_crowd):
+    """Planned without a view first (no GPU), then drawn: the new GPU cache starts empty, so the
+    planner restarts and bakes everything it uses; unregistering frees the GPU objects."""
+    import gpu
+
+    from crowd_cache_addon.render import viewport
+    from crowd_cache_addon.render.camera import frame_crowd
+
+    scene, crowd = demo_crowd
+    crowd.agent_count, crowd.cache_size, crowd.colour_mode = 32, 16, 'CACHE'
+    scene.frame_set(1)
+    assert draw_handler.draw_crowds(bpy.context) == 1
+    rt = state.runtime(scene, crowd)
+    assert rt.renderer is None and rt.stats["drawn"] is False
+    viewport.blender_backend()  # Blender's GPU in background mode
+    camera = frame_crowd(rt.crowd.transforms, rt.character.bounds(), 1.0, "above")
+    offscreen = gpu.types.GPUOffScreen(64, 64)
+    try:
+        with offscreen.bind():
+            framebuffer = gpu.state.active_framebuffer_get()
+            framebuffer.clear(color=(0.0, 0.0, 0.0, 1.0), depth=1.0)
+            scene.frame_set(2)
+            assert draw_handler.draw_crowds(bpy.context, camera) == 1, rt.error
+            pixels = np.asarray(framebuffer.read_color(0, 0, 64, 64, 4, 0, "UBYTE")).ravel(order="F")
+    finally:
+        offscreen.free()
+    stats = rt.stats
+    assert stats["drawn"] is True and stats["cache_updates"] == stats["resident"] > 0
+    assert stats["hit_rate"] == 0.0  # nothing was resident in the new cache
+    assert (pixels.reshape(64, 64, 4)[..., :3].sum(axis=-1) > 0).any()
+    assert registration._debug_state()["gpu_objects"] == 1
+    bpy.ops.wm.read_homefile(use_empty=True)  # load_pre frees the crowd's GPU objects
+    assert registration._debug_state()["gpu_objects"] == 0
+    assert state.counters["callback_errors"] == 0

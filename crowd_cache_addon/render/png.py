@@ -19,7 +19,10 @@ def png_bytes(image: np.ndarray) -> bytes:
     image = np.ascontiguousarray(image, dtype=np.uint8)
     height, width, channels = image.shape
     colour_type = {3: 2, 4: 6}[channels]
-    rows = np.concatenate([np.zeros((height, 1), np.uint8), image.reshape(height, -1)], axis=1)
+    # Filter type 2 ("Up": each byte minus the one above) shrinks smooth pictures a lot.
+    flat = image.reshape(height, -1)
+    up = flat - np.concatenate([np.zeros((1, flat.shape[1]), np.uint8), flat[:-1]])
+    rows = np.concatenate([np.full((height, 1), 2, np.uint8), up], axis=1)
     header = struct.pack(">IIBBBBB", width, height, 8, colour_type, 0, 0, 0)
     return (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", header)
             + _chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)) + _chunk(b"IEND", b""))

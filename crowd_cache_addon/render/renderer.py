@@ -69,14 +69,10 @@ def reference_plan(library: AnimationLibrary, states, mode: str) -> FramePlan:
 
 @dataclass
 class DrawTiming:
-    cpu_ms: float  # the whole draw call on the CPU: lists, uploads, issuing draws; no GPU wait
-    issue_ms: float  # of which inside the backend's draw calls (on llvmpipe: the vertex stage too)
+    cpu_ms: float  # wall time of the whole draw call: lists, uploads, issuing draws; no GPU wait
+    issue_ms: float  # wall time inside the backend's draw calls (llvmpipe: the vertex stage too)
+    prepare_ms: float  # CPU time of this thread outside the draw calls: the renderer's own work
     gpu_ms: float | None  # GPU time of the frame's work (when timed), else None
-
-    @property
-    def prepare_ms(self) -> float:
-        """The renderer's own CPU work: cpu_ms without the draw calls."""
-        return self.cpu_ms - self.issue_ms
 
 
 class CrowdRenderer:
@@ -95,7 +91,7 @@ class CrowdRenderer:
         self._programs: dict = {}
         self._resources: dict = {}  # name -> backend handle
         self._shapes: dict = {}  # name -> data shape of the per-frame textures
-        self._issue_s = 0.0
+        self._issue_s = self._issue_cpu_s = 0.0
         self._crowd_key = None
         self._baked_all = False
         self._target_size = None
@@ -203,9 +199,10 @@ class CrowdRenderer:
         self._ground_extent = np.array([centre[0], centre[1], 2.5 * radius, 0.0], dtype=np.float32)
 
     def _issue(self, *args, **kwargs):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         self.backend.draw(*args, **kwargs)
         self._issue_s += time.perf_counter() - start
+        self._issue_cpu_s += time.thread_time() - start_cpu
 
     def _bake(self, keys, slots, cache_name="cache", layout=None):
         """Bake global keys into cache slots: one instanced POINTS draw."""
@@ -246,25 +243,22 @@ class CrowdRenderer:
             raise SpecError(f"colour mode: unknown '{colour_mode}', choose one of {', '.join(COLOUR_MODES)}")
         if len(plan.action) != len(crowd):
             raise SpecError(f"plan: {len(plan.action)} agents, the crowd has {len(crowd)}")
-        start = time.perf_counter()
-        self._issue_s = 0.0
+        # Thread CPU time as well as wall time: on a software driver the GPU's own threads share
+        # the CPU cores, so wall time outside the draw calls would count their work too.
+        start, start_cpu = time.perf_counter(), time.thread_time()
+        self._issue_s = self._issue_cpu_s = 0.0
         backend = self.backend
         target = target if target is not None else self._resources["target"]
         if timed:
             backend.gpu_timer_begin()
 
+        # Every upload comes before the first draw of the frame: a software driver (llvmpipe)
+        # waits for queued draws that may read a texture before it lets the texture change.
         agents = self._agents(crowd)
         if mode == "cache":
-            cache = self._cache()[0]
-            self._bake(plan.bake_keys, plan.bake_slots)
             blended = plan.blended
-        elif mode == "baked":
-            cache = self._baked_cache()
-            blended = np.ones(len(crowd), dtype=bool)
         else:
-            cache = None
-            blended = np.zeros(len(crowd), dtype=bool)
-
+            blended = np.full(len(crowd), mode == "baked")
         # The per-frame instance list: blended agents first, then the rest.
         order = np.concatenate([np.flatnonzero(blended), np.flatnonzero(~blended)])
         n_blend = int(blended.sum())
@@ -280,6 +274,13 @@ class CrowdRenderer:
             data[:, 1, 0] = plan.slot0[order]
             data[:, 1, 1] = plan.slot1[order]
         instances = self._upload("instances", _row_texture(data, _rows(max(len(order), 1), INSTANCE_TEXELS)))
+
+        cache = None
+        if mode == "cache":
+            cache = self._cache()[0]
+            self._bake(plan.bake_keys, plan.bake_slots)
+        elif mode == "baked":
+            cache = self._baked_cache()
 
         if clear:
             backend.clear(target, BACKGROUND)
@@ -303,11 +304,12 @@ class CrowdRenderer:
             self._issue(self._program("skin"), mesh, "TRIS", len(order) - n_blend, target,
                          dict(textures, u_anim=self._anim()), dict(uniforms, u_instance_offset=n_blend))
         cpu_ms = (time.perf_counter() - start) * 1e3
+        prepare_ms = (time.thread_time() - start_cpu - self._issue_cpu_s) * 1e3
         gpu_ms = None
         if timed:
             backend.finish()
             gpu_ms = backend.gpu_timer_end()
-        return DrawTiming(cpu_ms, self._issue_s * 1e3, gpu_ms)
+        return DrawTiming(cpu_ms, self._issue_s * 1e3, prepare_ms, gpu_ms)
 
     def render(self, plan, crowd, camera, size, mode="cache", colour_mode="plain"):
         """Draw into the renderer's own (width, height) target and read the picture back:

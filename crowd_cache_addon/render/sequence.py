@@ -1,8 +1,10 @@
 """Rendering a range of scene frames of a crowd to PNG files and stats.json (the `render` command).
 
 Times per frame: plan_ms (the planner), upload_ms (instance lists and texture uploads), cpu_ms
-(their sum: the render path's own CPU work), issue_ms (inside the backend's draw calls; llvmpipe
-runs the vertex stage there, a hardware driver only queues) and gpu_ms (a GPU timer query).
+(their sum: the render path's own CPU work, as CPU time of the calling thread, so that a software
+driver's threads sharing the cores do not count), issue_ms (wall time inside the backend's draw
+calls; llvmpipe runs the vertex stage there, a hardware driver only queues) and gpu_ms (a GPU
+timer query).
 
 A frame depends only on its number: time = frame / fps, the crowd comes from a seed, and the
 cache only changes what is baked, never the picture (blended and skinned agents agree within
@@ -63,22 +65,22 @@ def _plans(character, library, crowd, frame_numbers, cache_size, policy, planner
     table = library.table
     if mode != "cache":
         for frame in frame_numbers:
-            start = time.perf_counter()
+            start = time.thread_time()
             plan = reference_plan(library, crowd.states_at(table, frame / fps), mode)
-            yield frame, plan, (time.perf_counter() - start) * 1e3
+            yield frame, plan, (time.thread_time() - start) * 1e3
         return
     if POLICIES[policy].needs_future:
-        start = time.perf_counter()
+        start = time.thread_time()
         states = [crowd.states_at(table, frame / fps) for frame in frame_numbers]
         plans = plan_timeline(table, states, cache_size, policy, planner, layout.bytes_per_slot)
-        each = (time.perf_counter() - start) * 1e3 / len(plans)
+        each = (time.thread_time() - start) * 1e3 / len(plans)
         yield from ((frame, plan, each) for frame, plan in zip(frame_numbers, plans))
         return
     runner = Planner(table, cache_size, policy, planner, bytes_per_key=layout.bytes_per_slot)
     for frame in frame_numbers:
-        start = time.perf_counter()
+        start = time.thread_time()
         plan = runner.plan(crowd.states_at(table, frame / fps))
-        yield frame, plan, (time.perf_counter() - start) * 1e3
+        yield frame, plan, (time.thread_time() - start) * 1e3
 
 
 def render_sequence(character, library, backend, out, agents=1024, frames=(1, 48), cache_size=64,

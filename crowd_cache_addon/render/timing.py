@@ -2,8 +2,8 @@
 assertions): frames of every mode are interleaved so that machine noise hits them alike.
 
 A frame's time is the wall time of CrowdRenderer.draw plus the wait for the GPU to finish it;
-`cpu_ms` is the render path's own CPU work (planning, instance lists, uploads), without the
-backend's draw calls (where llvmpipe runs the vertex stage itself).
+`cpu_ms` is the render path's own CPU work (planning, instance lists, uploads) as CPU time of
+the calling thread, without the backend's draw calls (where llvmpipe runs the vertex stage).
 """
 
 from __future__ import annotations
@@ -38,9 +38,9 @@ def time_modes(character, library, backend, agents=1024, resolution=(128, 128), 
     try:
         for frame in range(warmup + frames):
             states = crowd.states_at(table, frame / fps)
-            start = time.perf_counter()
+            start = time.thread_time()
             plan = planner.plan(states)
-            plan_ms = (time.perf_counter() - start) * 1e3
+            plan_ms = (time.thread_time() - start) * 1e3
             for mode in modes:
                 start = time.perf_counter()
                 mode_plan = plan if mode == "cache" else reference_plan(library, states, mode)

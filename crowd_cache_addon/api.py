@@ -150,9 +150,10 @@ def extract_key(crowd) -> tuple:
             round(float(crowd.keyframe_rate), 6))
 
 
-def rebuild_crowd(scene, crowd):
+def rebuild_crowd(scene, crowd, progress=None):
     """Extract the crowd's character and actions again and restart its cache; raises
-    CrowdCacheError, whose message is also kept for the panel. GPU data is rebuilt on the next draw."""
+    CrowdCacheError, whose message is also kept for the panel. GPU data is rebuilt on the next draw.
+    progress(done, total) is called after each action is sampled."""
     from .blender import extract
     from .core.errors import CrowdCacheError
     from .ui import state
@@ -171,7 +172,7 @@ def rebuild_crowd(scene, crowd):
             raise CrowdCacheError(f"Crowd '{crowd.name}': {problem}")
         rt.character, rt.library = extract.extract(
             crowd.character, rate=float(crowd.keyframe_rate),
-            actions=[item.action.name for item in crowd.actions])
+            actions=[item.action.name for item in crowd.actions], progress=progress)
     except CrowdCacheError as error:
         rt.error = str(error)
         raise

@@ -1,7 +1,7 @@
 """App handlers and the rebuild timer: keep the runtime memory in step with the open file.
 
 File load and undo replace every Blender datablock, so: load_pre frees GPU data, load_post and
-undo/redo mark every crowd dirty. The draw callback never extracts (extraction evaluates the
+undo/redo mark every crowd dirty; a point object's geometry change re-plans its crowd. The draw callback never extracts (extraction evaluates the
 scene at other frames, which a draw callback must not do); it asks for a rebuild, and a timer does
 it on the main thread between redraws. All handlers are @persistent so a file load keeps them, and
 they only touch the add-on's own memory.
@@ -35,11 +35,35 @@ def crowd_cache_undo_post(*_args):
     schedule_rebuild()
 
 
+@persistent
+def crowd_cache_depsgraph_update_post(scene, depsgraph):
+    """A point object's geometry changed (an edit, a Geometry Nodes tweak): plan its crowds again.
+
+    Cheap and read-only, as it runs for almost every change: object names of the update, compared
+    with the few crowds of the scene. Writes nothing, so it cannot trigger itself.
+    """
+    try:
+        changed = {update.id.name for update in depsgraph.updates
+                   if update.is_updated_geometry and isinstance(update.id, bpy.types.Object)}
+        if not changed:
+            return
+        settings = getattr(scene, "crowd_cache", None)
+        for crowd in (settings.crowds if settings is not None else ()):
+            points = crowd.point_object
+            if crowd.source == 'POINTS' and points is not None and points.name in changed:
+                runtime = state.peek(scene, crowd)
+                if runtime is not None:
+                    runtime.plan = None
+    except Exception as error:  # a handler's exception would only be printed: count it instead
+        state.record_callback_error(f"{type(error).__name__}: {error}")
+
+
 APP_HANDLERS = (
     ("load_pre", crowd_cache_load_pre),
     ("load_post", crowd_cache_load_post),
     ("undo_post", crowd_cache_undo_post),
     ("redo_post", crowd_cache_undo_post),
+    ("depsgraph_update_post", crowd_cache_depsgraph_update_post),
 )
 
 

@@ -112,11 +112,14 @@ class CROWD_CACHE_OT_rebuild(_CrowdOperator, bpy.types.Operator):
     bl_label = "Rebuild"
 
     def execute(self, context):
-        context.window_manager.progress_begin(0, 1)
+        crowd = _active(context)
+        window_manager = context.window_manager
+        window_manager.progress_begin(0, max(1, len(crowd.actions)))  # the cursor shows progress
         try:
-            ok, _ = call_api(self, "Rebuild", "rebuild_crowd", context.scene, _active(context))
+            ok, _ = call_api(self, "Rebuild", "rebuild_crowd", context.scene, crowd,
+                             progress=lambda done, _total: window_manager.progress_update(done))
         finally:
-            context.window_manager.progress_end()
+            window_manager.progress_end()
         handlers.tag_view3d_redraw()
         return {'FINISHED'} if ok else {'CANCELLED'}
 

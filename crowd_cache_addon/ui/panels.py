@@ -78,6 +78,8 @@ class CROWD_CACHE_PT_main(_CrowdPanel, bpy.types.Panel):
         problem = crowd_problem(context.scene, crowd) or (rt.error if rt is not None else "")
         if problem:
             layout.label(text=problem, icon='ERROR')
+        elif rt is None or rt.dirty:
+            layout.label(text="Building on the next redraw (or press Rebuild)", icon='INFO')
         row = layout.row(align=True)
         row.operator("crowd_cache.rebuild", icon='FILE_REFRESH')
         row.operator("crowd_cache.clear_cache", icon='TRASH')

@@ -13,7 +13,7 @@ import addon_utils  # noqa: E402
 
 MODULE = "bl_ext.user_default.crowd_cache"
 CYCLES = 100
-ONE_EACH = {"class": 20, "property": 1, "app_handler": 4, "draw_handler": 1, "timer": 0}
+ONE_EACH = {"class": 20, "property": 1, "app_handler": 5, "draw_handler": 1, "timer": 0}
 NOTHING = dict.fromkeys(ONE_EACH, 0)
 
 
@@ -46,7 +46,7 @@ for cycle in range(CYCLES):
           f"cycle {cycle}: left registered after disable: {found} {blender_side(debug)}")
     addon_utils.enable(MODULE, default_set=True)
     found, debug = counts()
-    check(found == ONE_EACH and blender_side(debug) == (20, 4, True),
+    check(found == ONE_EACH and blender_side(debug) == (20, 5, True),
           f"cycle {cycle}: after enable: {found} {blender_side(debug)}")
 growth = rss_bytes() - baseline
 check(growth < 5 * 2 ** 20, f"memory grew {growth / 2 ** 20:.1f} MB over {CYCLES - 10} cycles")

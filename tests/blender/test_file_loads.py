@@ -52,7 +52,7 @@ for load in range(LOADS):
     holding = sum(rt.renderer is not None for rt in state.all_runtimes())
     steps[load % len(steps)]()
     debug = registration._debug_state()
-    check(debug["draw_handler"] == 1 and debug["app_handler"] == 4,
+    check(debug["draw_handler"] == 1 and debug["app_handler"] == 5,
           f"load {load}: {debug['draw_handler']} draw handlers, {debug['app_handler']} app handlers")
     check(FakeRenderer.freed - freed_before == holding and debug["gpu_objects"] == 0,
           f"load {load}: GPU data not freed by the load")

@@ -44,8 +44,8 @@ def test_register_and_unregister_twice_are_harmless():
     crowd_cache_addon.register()
     crowd_cache_addon.register()
     counts, debug = registered_counts()
-    assert counts == {"class": 20, "property": 1, "app_handler": 4, "draw_handler": 1, "timer": 0}
-    assert debug["classes_in_blender"] == 20 and debug["app_handlers_in_blender"] == 4
+    assert counts == {"class": 20, "property": 1, "app_handler": 5, "draw_handler": 1, "timer": 0}
+    assert debug["classes_in_blender"] == 20 and debug["app_handlers_in_blender"] == 5
     assert hasattr(bpy.types, "CROWD_CACHE_PT_main") and debug["scene_property"]
     crowd_cache_addon.unregister()
     crowd_cache_addon.unregister()
@@ -271,4 +271,42 @@ def test_offscreen_draw_through_the_handler_function(demo_crowd):
     assert registration._debug_state()["gpu_objects"] == 1
     bpy.ops.wm.read_homefile(use_empty=True)  # load_pre frees the crowd's GPU objects
     assert registration._debug_state()["gpu_objects"] == 0
+    assert state.counters["callback_errors"] == 0
+
+
+def test_moving_a_point_replans_the_same_frame(empty_file):
+    scene = empty_file
+    crowd = api.add_crowd(scene, build_demo(scene, name="Hero"), "points")
+    mesh = bpy.data.meshes.new("Spots")
+    mesh.vertices.add(2)
+    spots = bpy.data.objects.new("Spots", mesh)
+    scene.collection.objects.link(spots)
+    crowd.source, crowd.point_object = 'POINTS', spots
+    api.rebuild_crowd(scene, crowd)
+    draw_handler.draw_crowds(bpy.context)
+    draw_handler.draw_crowds(bpy.context)
+    plans = state.counters["plans"]
+    mesh.vertices[1].co = (3.0, 0.0, 0.0)
+    mesh.update()
+    bpy.context.view_layer.update()  # depsgraph_update_post: the crowd's plan is stale
+    draw_handler.draw_crowds(bpy.context)
+    assert state.counters["plans"] == plans + 1
+    assert np.allclose(state.runtime(scene, crowd).agents.transforms[1, :, 3], (3.0, 0.0, 0.0))
+
+
+def test_undo_marks_crowds_dirty_and_nothing_dangles(demo_crowd):
+    scene, crowd = demo_crowd
+    bpy.ops.ed.undo_push(message="start")  # background mode: two pushes start memfile undo
+    bpy.ops.ed.undo_push(message="start")
+    draw_handler.draw_crowds(bpy.context)
+    crowd.agent_count = 7
+    bpy.ops.ed.undo_push(message="fewer agents")
+    bpy.ops.ed.undo()
+    scene = bpy.context.scene  # undo replaced every datablock: look everything up again
+    crowd = scene.crowd_cache.crowds["demo"]
+    assert crowd.agent_count == 200
+    assert state.runtime(scene, crowd).dirty
+    assert draw_handler.draw_crowds(bpy.context) == 0  # asks for a rebuild, never raises
+    api.rebuild_crowd(scene, crowd)
+    assert draw_handler.draw_crowds(bpy.context) == 1
     assert state.counters["callback_errors"] == 0

@@ -310,3 +310,68 @@ def test_undo_marks_crowds_dirty_and_nothing_dangles(demo_crowd):
     api.rebuild_crowd(scene, crowd)
     assert draw_handler.draw_crowds(bpy.context) == 1
     assert state.counters["callback_errors"] == 0
+
+
+class RecordingLayout:
+    """Stands in for bpy.types.UILayout, which background mode cannot create; it checks what the
+    panels ask for against the real registered properties, operators and lists."""
+
+    def __init__(self, lines):
+        self.lines = lines
+
+    def _child(self, *_args, **_kwargs):
+        return RecordingLayout(self.lines)
+
+    row = column = grid_flow = _child
+
+    def label(self, text="", icon='NONE'):
+        self.lines.append(("label", text, icon))
+
+    def prop(self, data, name, **_kwargs):
+        assert name in data.bl_rna.properties, name
+        self.lines.append(("prop", name))
+
+    def operator(self, idname, **_kwargs):
+        module, name = idname.split(".")
+        assert hasattr(bpy.types, f"{module.upper()}_OT_{name}"), idname
+        self.lines.append(("operator", idname))
+
+    def template_list(self, list_type, _list_id, data, collection, active_data, active, **_kwargs):
+        assert hasattr(bpy.types, list_type)
+        assert collection in data.bl_rna.properties and active in active_data.bl_rna.properties
+        self.lines.append(("list", collection))
+
+
+def _draw_panels(context):
+    from crowd_cache_addon.ui import panels
+
+    lines = []
+    for cls in panels.CLASSES:
+        if issubclass(cls, bpy.types.Panel) and (not hasattr(cls, "poll") or cls.poll(context)):
+            stand_in = type("PanelStandIn", (), {"layout": RecordingLayout(lines)})()
+            cls.draw(stand_in, context)  # the real draw code, on a layout that checks each call
+    return lines
+
+
+def test_panels_show_settings_stats_and_one_error_line(demo_crowd):
+    scene, crowd = demo_crowd
+    lines = _draw_panels(bpy.context)
+    assert not [line for line in lines if line[0] == "label" and line[1].startswith("Panel error")]
+    shown = {line[1] for line in lines if line[0] == "prop"}
+    assert {"character", "keyframe_rate", "agent_count", "cache_size", "policy", "planner",
+            "colour_mode"} <= shown
+    assert ("label", "–", 'NONE') in lines  # statistics placeholders before the first draw
+    draw_handler.draw_crowds(bpy.context)
+    lines = _draw_panels(bpy.context)
+    assert ("label", "200", 'NONE') in lines  # agents, from the stats store
+    crowd.cache_size = 0
+    errors = [line for line in _draw_panels(bpy.context) if line[0] == "label" and line[2] == 'ERROR']
+    assert errors == [("label", "Cache size is 0: give the keyframe cache at least one slot", 'ERROR')]
+
+
+def test_every_operator_poll_returns_a_bool(empty_file):
+    from crowd_cache_addon.ui import operators
+
+    results = {cls.bl_idname: cls.poll(bpy.context) for cls in operators.CLASSES}
+    assert all(isinstance(value, bool) for value in results.values()), results
+    assert results["crowd_cache.add_crowd"] and not results["crowd_cache.rebuild"]  # no crowd yet

@@ -57,14 +57,13 @@ def verify_character(source: str, armature: str | None = None, rate: float = 8.0
         for plan in plans:
             blender = []
             m = rig.sample(plan, lambda k, dg: blender.append(extract.deformed_positions(rig.parts, dg)))
-            errors = [np.linalg.norm(skinning.skin(character, m[k])[0] - blender[k], axis=1).max()
-                      for k in range(len(plan.frames))]
-            halfway = []
-            for k in range(len(plan.frames) - 1):  # keys of the interpolation between keyframes
+            reference = [skinning.skin(character, keyframe)[0] for keyframe in m]
+            errors = [np.linalg.norm(r - b, axis=1).max() for r, b in zip(reference, blender)]
+            halfway = []  # what blending two keyframes misses of the pose between them
+            for k in range(len(plan.frames) - 1):
                 sampling.go_to(scene, 0.5 * (plan.frames[k] + plan.frames[k + 1]))
-                truth = extract.deformed_positions(rig.parts, bpy_depsgraph())
-                mixed = 0.5 * (skinning.skin(character, m[k])[0] + skinning.skin(character, m[k + 1])[0])
-                halfway.append(np.linalg.norm(mixed - truth, axis=1).max())
+                mixed = 0.5 * (reference[k] + reference[k + 1])
+                halfway.append(np.linalg.norm(mixed - extract.deformed_positions(rig.parts), axis=1).max())
             report["actions"].append({
                 "name": plan.action.name,
                 "keyframes": len(plan.frames),
@@ -81,6 +80,7 @@ def verify_character(source: str, armature: str | None = None, rate: float = 8.0
         "diagonal": diagonal,
         "warnings": list(character.warnings),
         "shape_keys_left_out": pinned,
+        "max_error": max(a["max_error"] for a in report["actions"]),
         "passed": all(a["max_error"] <= VERIFY_THRESHOLD for a in report["actions"]),
     })
     return report
@@ -106,12 +106,6 @@ def export_texture(source: str, out: str, armature: str | None = None, rate: flo
     return {"image": out, "layout": layout_path, "width": description["width"],
             "height": description["height"], "texture_bytes": description["texture_bytes"],
             "actions": len(library.actions), "bones": len(library.bone_names)}
-
-
-def bpy_depsgraph():
-    import bpy
-
-    return bpy.context.evaluated_depsgraph_get()
 
 
 # --- end of the characters section ---------------------------------------------------------------

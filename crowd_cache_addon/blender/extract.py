@@ -326,8 +326,9 @@ def _check_finite(character, sampled, plans):
             raise CharacterError(f"action '{plan.action.name}': the sampled pose contains NaN or infinity")
 
 
-def deformed_positions(parts, depsgraph) -> np.ndarray:
+def deformed_positions(parts, depsgraph=None) -> np.ndarray:
     """(V, 3) world positions of Blender's own evaluated meshes, in Character vertex order."""
+    depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
     out = []
     for part in parts:
         evaluated = part.object.evaluated_get(depsgraph)

@@ -178,7 +178,30 @@ class Rig:
         posed = sampling.matrices(armature_eval.pose.bones, "matrix")
         return (world @ posed @ self.inverse_bind)[:, :3, :]
 
+    def _weights(self, ob, bone, count, deforming, warnings, report):
+        """(V, 4) indices and weights of one part; what trimming cost goes to warnings/report."""
+        indices = np.zeros((count, INFLUENCES), np.uint16)
+        kept = np.zeros((count, INFLUENCES), np.float32)
+        if bone is not None:  # rigid part: all of it follows its bone
+            indices[:, 0], kept[:, 0] = self.bone_index[bone], 1.0
+            return indices, kept
+        v, bi, w = _raw_weights(ob, self.bone_index, deforming)
+        indices, kept, r = top_influences(count, len(self.bone_names), v, bi, w, self.root)
+        if r.vertices_unweighted:
+            warnings.append(f"mesh '{ob.name}': {r.vertices_unweighted} of {count} vertices have no "
+                            f"bone weight; bound to root bone '{self.bone_names[self.root]}'")
+        if r.vertices_trimmed:
+            warnings.append(f"mesh '{ob.name}': {r.vertices_trimmed} vertices have more than "
+                            f"{INFLUENCES} bone influences; kept the top {INFLUENCES} "
+                            f"(largest dropped weight {r.max_dropped_weight:.3g})")
+        report.vertices_trimmed += r.vertices_trimmed
+        report.vertices_unweighted += r.vertices_unweighted
+        report.max_dropped_weight = max(report.max_dropped_weight, r.max_dropped_weight)
+        return indices, kept
+
     def character(self) -> Character:
+        """The rest mesh and weights of every part (fills self.parts)."""
+        self.parts = []
         depsgraph = bpy.context.evaluated_depsgraph_get()
         current = self.pose(self.armature.evaluated_get(depsgraph))  # S_b(0), places rigid parts
         deforming = {b.name for b in self.armature.data.bones if b.use_deform}
@@ -198,30 +221,10 @@ class Rig:
                 b = self.bone_index[bone]
                 to_rest = np.linalg.inv(np.vstack([current[b], [0, 0, 0, 1]]))
                 world = to_rest @ world
-            co = _rest_coordinates(mesh)
-            positions.append(_transform(world, co))
+            positions.append(_transform(world, _rest_coordinates(mesh)))
             normals.append(_transform_normals(world, _vectors(mesh.vertices, "normal")))
             triangles.append(_vectors(mesh.loop_triangles, "vertices", dtype=np.int32) + start)
-            if bone is not None:
-                indices = np.zeros((count, INFLUENCES), np.uint16)
-                indices[:, 0] = self.bone_index[bone]
-                kept = np.zeros((count, INFLUENCES), np.float32)
-                kept[:, 0] = 1.0
-                weights.append((indices, kept))
-            else:
-                v, bi, w = _raw_weights(ob, self.bone_index, deforming)
-                indices, kept, r = top_influences(count, len(self.bone_names), v, bi, w, self.root)
-                weights.append((indices, kept))
-                if r.vertices_unweighted:
-                    warnings.append(f"mesh '{ob.name}': {r.vertices_unweighted} of {count} vertices have no "
-                                    f"bone weight; bound to root bone '{self.bone_names[self.root]}'")
-                if r.vertices_trimmed:
-                    warnings.append(f"mesh '{ob.name}': {r.vertices_trimmed} vertices have more than "
-                                    f"{INFLUENCES} bone influences; kept the top {INFLUENCES} "
-                                    f"(largest dropped weight {r.max_dropped_weight:.3g})")
-                report.vertices_trimmed += r.vertices_trimmed
-                report.vertices_unweighted += r.vertices_unweighted
-                report.max_dropped_weight = max(report.max_dropped_weight, r.max_dropped_weight)
+            weights.append(self._weights(ob, bone, count, deforming, warnings, report))
             self.parts.append(Part(ob, start, count, bone))
             start += count
         if not self.parts:

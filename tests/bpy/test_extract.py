@@ -104,3 +104,25 @@ def test_fbx_goes_through_blenders_importer(tmp_path):
     assert bpy.ops.export_scene.fbx(filepath=path, bake_anim=True) == {"FINISHED"}
     report = api.verify_character(path)
     assert report["passed"] and report["vertices"] == 24 and len(report["actions"]) == 1
+
+
+def test_constraints_and_drivers_are_evaluated(tmp_path):
+    """bone2 has no keys: a constraint copies bone1's rotation, a driver scales it. Both must
+    show in the sampled pose (F-curve points alone would leave bone2 at rest)."""
+    import fixtures_broken as fx
+
+    fx.empty_file()
+    arm, _ = fx.rig(bones=4)
+    bone2 = arm.pose.bones["bone2"]
+    copy = bone2.constraints.new("COPY_ROTATION")
+    copy.target, copy.subtarget = arm, "bone1"
+    copy.target_space = copy.owner_space = "LOCAL"
+    driver = arm.pose.bones["bone3"].driver_add("scale", 2).driver
+    variable = driver.variables.new()
+    variable.targets[0].id = arm
+    variable.targets[0].data_path = 'pose.bones["bone1"].rotation_euler[0]'
+    driver.expression = "1 + var"
+    character, library = extract.extract(arm)
+    m = library.matrices[0]
+    assert not np.allclose(m[-1, 2], m[0, 2], atol=1e-3) and not np.allclose(m[-1, 3], m[0, 3], atol=1e-3)
+    assert api.verify_character(fx.save(tmp_path / "driven.blend"))["passed"]  # Blender's mesh agrees

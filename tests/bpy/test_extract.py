@@ -126,3 +126,18 @@ def test_constraints_and_drivers_are_evaluated(tmp_path):
     m = library.matrices[0]
     assert not np.allclose(m[-1, 2], m[0, 2], atol=1e-3) and not np.allclose(m[-1, 3], m[0, 3], atol=1e-3)
     assert api.verify_character(fx.save(tmp_path / "driven.blend"))["passed"]  # Blender's mesh agrees
+
+
+def test_demo_actions_keep_their_own_rate_and_loop():
+    from crowd_cache_addon.blender.demo_character import DEMO_ACTIONS
+
+    _, library = api.load_character("demo")
+    assert [a.name for a in library.actions] == list(DEMO_ACTIONS)
+    for action in library.actions:
+        own = bpy.data.actions[action.name]
+        render = bpy.context.scene.render
+        duration = (own.frame_range[1] - own.frame_range[0]) * render.fps_base / render.fps
+        assert action.keyframes == round(duration * own["crowd_cache_rate"]) + 1
+        assert action.loop == bool(own["crowd_cache_loop"])
+    forced = extract.extract(extract.find_armature(bpy.context.scene), rates={"*": 3.0})[1]
+    assert all(a.rate == pytest.approx(3.0, rel=0.25) for a in forced.actions)

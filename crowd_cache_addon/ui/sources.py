@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.crowd import Crowd, scatter
+from ..core.errors import CrowdCacheError
 
 
 def scatter_crowd(crowd, table) -> Crowd:
@@ -33,18 +34,22 @@ def evaluated_point_count(obj, depsgraph) -> int:
     return len(position.data) if position is not None else 0
 
 
-def _point_attribute(geometry, name, width, n):
+_SCALARS = {"FLOAT", "INT", "INT8"}
+_ROTATIONS = {"QUATERNION", "FLOAT_VECTOR"}
+
+
+def _point_attribute(geometry, name, types, n):
+    """(values, data type) of a point attribute of one of `types`, else (None, None)."""
     attribute = geometry.attributes.get(name)
-    if attribute is None or attribute.domain != 'POINT' or len(attribute.data) != n:
+    if (attribute is None or attribute.domain != 'POINT' or attribute.data_type not in types
+            or len(attribute.data) != n):
         return None, None
-    field = {"FLOAT_VECTOR": "vector", "FLOAT_COLOR": "color"}.get(attribute.data_type, "value")
-    size = {"FLOAT_VECTOR": 3, "QUATERNION": 4, "FLOAT_COLOR": 4}.get(attribute.data_type, 1)
-    if size not in (width if isinstance(width, tuple) else (width,)):
-        return None, None
-    dtype = np.int32 if attribute.data_type in {"INT", "INT8", "BOOLEAN"} else np.float32
+    field = "vector" if attribute.data_type == "FLOAT_VECTOR" else "value"
+    size = {"FLOAT_VECTOR": 3, "QUATERNION": 4}.get(attribute.data_type, 1)
+    dtype = np.float32 if attribute.data_type in {"FLOAT", "FLOAT_VECTOR", "QUATERNION"} else np.int32
     values = np.empty(n * size, dtype=dtype)
     attribute.data.foreach_get(field, values)
-    return values.reshape(n, size) if size > 1 else values, attribute.data_type
+    return (values.reshape(n, size) if size > 1 else values), attribute.data_type
 
 
 def _rotation_matrices(values, data_type) -> np.ndarray:
@@ -79,17 +84,17 @@ def points_crowd(crowd, table, obj, depsgraph) -> Crowd:
     base = scatter(table, n, seed=int(crowd.seed), action_weights=action_weights(crowd),
                    offset_randomness=float(crowd.offset_randomness), speed_range=(1.0 - r, 1.0 + r))
     action, offset, speed = base.action, base.offset, base.speed
-    if (values := _point_attribute(geometry, "crowd_action", 1, n)[0]) is not None:
+    if (values := _point_attribute(geometry, "crowd_action", _SCALARS, n)[0]) is not None:
         action = np.mod(values.astype(np.int64), len(table)).astype(np.int32)
-    if (values := _point_attribute(geometry, "crowd_offset", 1, n)[0]) is not None:
+    if (values := _point_attribute(geometry, "crowd_offset", _SCALARS, n)[0]) is not None:
         offset = values.astype(np.float64)
-    if (values := _point_attribute(geometry, "crowd_speed", 1, n)[0]) is not None:
+    if (values := _point_attribute(geometry, "crowd_speed", _SCALARS, n)[0]) is not None:
         speed = values.astype(np.float64)
     scale = np.ones(n)
-    if (values := _point_attribute(geometry, "crowd_scale", 1, n)[0]) is not None:
+    if (values := _point_attribute(geometry, "crowd_scale", _SCALARS, n)[0]) is not None:
         scale = values.astype(np.float64)
     rotation = np.broadcast_to(np.eye(3), (n, 3, 3))
-    values, data_type = _point_attribute(geometry, "rotation", (3, 4), n)
+    values, data_type = _point_attribute(geometry, "rotation", _ROTATIONS, n)
     if values is not None:
         rotation = _rotation_matrices(values, data_type)
 
@@ -99,5 +104,9 @@ def points_crowd(crowd, table, obj, depsgraph) -> Crowd:
     local[:, 3, 3] = 1.0
     world = np.array(evaluated.matrix_world, dtype=np.float64)
     transforms = np.einsum("ij,njk->nik", world, local)[:, :3, :].astype(np.float32)
+    finite = np.isfinite(transforms).all(axis=(1, 2)) & np.isfinite(offset) & np.isfinite(speed)
+    if not finite.all():  # NaN or infinity must never reach a GPU buffer
+        raise CrowdCacheError(f"Point object '{obj.name}': {np.count_nonzero(~finite)} points have "
+                              "a position, rotation, scale, offset or speed that is NaN or infinite")
     return Crowd(action.astype(np.int32), np.asarray(offset, np.float64),
                  np.asarray(speed, np.float64), transforms)

@@ -375,3 +375,31 @@ def test_every_operator_poll_returns_a_bool(empty_file):
     results = {cls.bl_idname: cls.poll(bpy.context) for cls in operators.CLASSES}
     assert all(isinstance(value, bool) for value in results.values()), results
     assert results["crowd_cache.add_crowd"] and not results["crowd_cache.rebuild"]  # no crowd yet
+
+
+def test_point_rotations_match_blenders_own_conversions():
+    from mathutils import Euler, Quaternion
+
+    rng = np.random.default_rng(3)
+    eulers = rng.uniform(-np.pi, np.pi, (5, 3))
+    quaternions = rng.normal(size=(5, 4))
+    ours_euler = sources._rotation_matrices(eulers, "FLOAT_VECTOR")
+    ours_quaternion = sources._rotation_matrices(quaternions, "QUATERNION")
+    for i in range(5):
+        assert np.allclose(ours_euler[i], np.array(Euler(eulers[i], 'XYZ').to_matrix()), atol=1e-6)
+        expected = np.array(Quaternion(quaternions[i]).normalized().to_matrix())
+        assert np.allclose(ours_quaternion[i], expected, atol=1e-6)
+
+
+def test_non_finite_points_are_refused_by_name(empty_file):
+    scene = empty_file
+    crowd = api.add_crowd(scene, build_demo(scene, name="Hero"), "points")
+    mesh = bpy.data.meshes.new("Spots")
+    mesh.vertices.add(2)
+    mesh.attributes.new("crowd_speed", 'FLOAT', 'POINT').data.foreach_set("value", [1.0, np.nan])
+    spots = bpy.data.objects.new("Spots", mesh)
+    scene.collection.objects.link(spots)
+    crowd.source, crowd.point_object = 'POINTS', spots
+    api.rebuild_crowd(scene, crowd)
+    assert draw_handler.draw_crowds(bpy.context) == 0
+    assert state.runtime(scene, crowd).error.startswith("Point object 'Spots': 1 points have")

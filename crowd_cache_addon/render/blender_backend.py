@@ -70,7 +70,8 @@ class _Program:
         try:
             self.shader = gpu.shader.create_from_info(create_info(spec))
         except Exception as error:  # Blender prints the compiler log; ours names the program
-            raise CrowdCacheError(f"shader '{spec.name}': Blender could not compile it ({error})") from None
+            raise CrowdCacheError(f"shader '{spec.name}': Blender could not compile it "
+                                  f"({error})") from None
         # Only the uniforms the compiler kept: setting one it optimised away raises.
         self.uniform_types = {name: kind for name, kind in spec.uniforms if self._active(name)}
         self.samplers = [name for name, _kind in spec.samplers]
@@ -91,7 +92,8 @@ class _Program:
         elif kind == "FLOAT":
             self.shader.uniform_float(name, float(value))
         elif kind == "MAT4":
-            self.shader.uniform_float(name, mathutils.Matrix(np.asarray(value, dtype=np.float64).tolist()))
+            matrix = mathutils.Matrix(np.asarray(value, dtype=np.float64).tolist())
+            self.shader.uniform_float(name, matrix)
         else:
             self.shader.uniform_float(name, tuple(float(x) for x in np.ravel(value)))
 
@@ -107,8 +109,10 @@ class _Mesh:
         self.vertices = gpu.types.GPUVertBuf(layout, self.vertex_count)
         for name, values in arrays.items():
             self.vertices.attr_fill(name, values)
-        self.indices = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(triangles, dtype=np.uint32))
-        self.batches = {"TRIS": gpu.types.GPUBatch(type="TRIS", buf=self.vertices, elem=self.indices),
+        triangles = np.ascontiguousarray(triangles, dtype=np.uint32)
+        self.indices = gpu.types.GPUIndexBuf(type="TRIS", seq=triangles)
+        self.batches = {"TRIS": gpu.types.GPUBatch(type="TRIS", buf=self.vertices,
+                                                   elem=self.indices),
                         "POINTS": gpu.types.GPUBatch(type="POINTS", buf=self.vertices)}
 
 
@@ -186,7 +190,8 @@ class BlenderBackend(Backend):
             texture.clear(format="UINT", value=(0, 0, 0, 0))
             return texture
         flat = np.ascontiguousarray(data, dtype=np.float32).ravel()
-        return gpu.types.GPUTexture(size, format=format, data=gpu.types.Buffer("FLOAT", flat.size, flat), **extra)
+        buffer = gpu.types.Buffer("FLOAT", flat.size, flat)  # copied into the texture right away
+        return gpu.types.GPUTexture(size, format=format, data=buffer, **extra)
 
     def update_texture(self, texture, data):
         # No partial uploads in bpy: a new texture of the same size replaces the old one.
@@ -202,7 +207,7 @@ class BlenderBackend(Backend):
         return _TextureTarget(texture)
 
     def clear(self, target, colour=(0.0, 0.0, 0.0, 1.0)):
-        if target is CURRENT_FRAMEBUFFER:  # the viewport's picture is Blender's, never ours to clear
+        if target is CURRENT_FRAMEBUFFER:  # a viewport's picture is Blender's, never ours to clear
             return
         with _bound(target):
             framebuffer = gpu.state.active_framebuffer_get()
@@ -227,13 +232,15 @@ class BlenderBackend(Backend):
                 shader.uniform_sampler(name, textures[name])
             for name, value in uniforms.items():
                 program.set_uniform(name, value)
-            mesh.batches[primitive].draw_instanced(shader, instance_start=0, instance_count=int(instances))
+            mesh.batches[primitive].draw_instanced(shader, instance_start=0,
+                                                   instance_count=int(instances))
             gpu.state.program_point_size_set(False)
 
     def read_pixels(self, target):
         width, height = target.size
         with _bound(target):
-            pixels = gpu.state.active_framebuffer_get().read_color(0, 0, width, height, 4, 0, "UBYTE")
+            framebuffer = gpu.state.active_framebuffer_get()
+            pixels = framebuffer.read_color(0, 0, width, height, 4, 0, "UBYTE")
         return _buffer_array(pixels, (height, width, 4)).astype(np.uint8)[::-1].copy()
 
     def read_texture(self, texture):

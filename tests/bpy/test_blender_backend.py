@@ -1,5 +1,5 @@
-"""The crowd renderer on Blender's gpu module (headless): baked cache entries equal the CPU reference
-skinning, cache and skin modes draw the same picture, and so does the moderngl backend.
+"""The crowd renderer on Blender's gpu module (headless): baked cache entries equal the CPU
+reference skinning, cache and skin modes draw the same picture, and so does the moderngl backend.
 
 The moderngl picture is drawn by this same file run as a script in a subprocess: a standalone
 moderngl context and Blender's gpu module must never share a process.
@@ -46,18 +46,22 @@ def crowd_pictures(backend) -> dict:
         states = crowd.states_at(library.table, seconds)
         plan = planner.plan(states)
         cache, _ = renderer.render(plan, crowd, camera, SIZE, mode="cache")
-    skin, _ = renderer.render(reference_plan(library, states, "skin"), crowd, camera, SIZE, mode="skin")
+    skin_plan = reference_plan(library, states, "skin")
+    skin, _ = renderer.render(skin_plan, crowd, camera, SIZE, mode="skin")
     renderer.free()
-    return {"cache": cache, "skin": skin, "blended": plan.stats.blended, "skinned": plan.stats.skinned}
+    return {"cache": cache, "skin": skin, "blended": plan.stats.blended,
+            "skinned": plan.stats.skinned}
 
 
 def differing_share(a: np.ndarray, b: np.ndarray) -> float:
-    return float((np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=2) > PIXEL_TOLERANCE).mean())
+    difference = np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=2)
+    return float((difference > PIXEL_TOLERANCE).mean())
 
 
 def coverage(picture: np.ndarray) -> float:
     """Share of pixels that are not the background (the top-left pixel's colour)."""
-    return float((np.abs(picture.astype(np.int16) - picture[0, 0].astype(np.int16)).max(axis=2) > 8).mean())
+    difference = np.abs(picture.astype(np.int16) - picture[0, 0].astype(np.int16)).max(axis=2)
+    return float((difference > 8).mean())
 
 
 # -- tests -----------------------------------------------------------------------------------------
@@ -94,9 +98,11 @@ if __name__ != "__main__":
             positions, normals = decode_entries(renderer.cache_layout.slot_entries(texels, slot))
             expected_positions, expected_normals = skin_keyframe(
                 character, library, table.key_action[key], table.key_keyframe[key])
-            worst_position = max(worst_position, float(np.abs(positions - expected_positions).max()))
+            worst_position = max(worst_position,
+                                 float(np.abs(positions - expected_positions).max()))
             worst_normal = max(worst_normal, float(np.abs(normals - expected_normals).max()))
-        assert worst_position <= 1e-5 * character.diagonal, (name, worst_position / character.diagonal)
+        relative = worst_position / character.diagonal
+        assert relative <= 1e-5, (name, relative)
         assert worst_normal <= 2e-4, (name, worst_normal)  # 16-bit octahedral normals
 
     def test_cache_and_skin_modes_draw_the_same_picture(blender_pictures):

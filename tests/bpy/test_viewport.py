@@ -1,6 +1,6 @@
-"""The viewport draw function, run as a draw handler would be but inside an offscreen buffer: the crowd
-is depth tested against what the scene drew before it, the GPU state is as it was afterwards, and
-bad input comes back as one line instead of an exception.
+"""The viewport draw function, run as a draw handler would be but inside an offscreen buffer: the
+crowd is depth tested against what the scene drew before it, the GPU state is as it was afterwards,
+and bad input comes back as one line instead of an exception.
 """
 
 import numpy as np

@@ -90,3 +90,16 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, options, wor
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("error: ") and words in err
     assert not out.exists()
+
+
+def test_no_gpu_is_one_line_and_writes_nothing(tmp_path):
+    # An EGL vendor list that names no driver: there is no OpenGL to be had.
+    env = dict(os.environ, __EGL_VENDOR_LIBRARY_FILENAMES=str(tmp_path / "no-such-vendor.json"))
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-m", "crowd_cache_addon", "render", "demo", "--agents", "4",
+                             "--resolution", "32x32", "--out", str(out)], cwd=ROOT, env=env,
+                            capture_output=True, text=True, timeout=120)
+    lines = [line for line in result.stderr.splitlines() if line.startswith("error")]
+    assert result.returncode == 2 and len(lines) == 1 and "EGL" in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+    assert not out.exists()

@@ -101,8 +101,11 @@ def export_texture(source: str, out: str, armature: str | None = None, rate: flo
     layout_path = os.path.splitext(out)[0] + ".json"
     description = export_format.describe(library, os.path.basename(out), character)
     write_exr(out, export_format.stacked(texels))
-    with open(layout_path, "w", encoding="utf-8") as f:
-        json.dump(description, f, indent=1)
+    try:
+        with open(layout_path, "w", encoding="utf-8") as f:
+            json.dump(description, f, indent=1)
+    except OSError as error:
+        raise CrowdCacheError(f"file '{layout_path}': cannot be written ({error.strerror})") from None
     return {"image": out, "layout": layout_path, "width": description["width"],
             "height": description["height"], "texture_bytes": description["texture_bytes"],
             "actions": len(library.actions), "bones": len(library.bone_names)}
@@ -227,6 +230,51 @@ def cache_bytes(scene, crowd) -> int:
     from .render.cache_layout import BYTES_PER_ENTRY
 
     return int(crowd.cache_size) * vertices * BYTES_PER_ENTRY
+
+
+def built_crowd(scene, crowd):
+    """The crowd's runtime data, extracting first when it is stale (raises CrowdCacheError)."""
+    from .ui import state
+
+    rt = state.runtime(scene, crowd)
+    if rt.dirty or rt.library is None or rt.key != extract_key(crowd):
+        rebuild_crowd(scene, crowd)
+    return rt
+
+
+def export_crowd_texture(scene, crowd, out: str) -> dict:
+    """Write the animation texture of the crowd's character and actions to `out` (.exr) and its
+    layout beside it (.json), as export_texture does for a file; returns a summary."""
+    import json
+    import os
+
+    from .blender.exr import write_exr
+    from .core import export_format, texture
+
+    rt = built_crowd(scene, crowd)
+    texels = texture.animation_texture(rt.library)  # refuses layouts over the GPU limits
+    layout_path = os.path.splitext(out)[0] + ".json"
+    description = export_format.describe(rt.library, os.path.basename(out), rt.character)
+    write_exr(out, export_format.stacked(texels))
+    try:
+        with open(layout_path, "w", encoding="utf-8") as f:
+            json.dump(description, f, indent=1)
+    except OSError as error:
+        raise CrowdCacheError(f"file '{layout_path}': cannot be written ({error.strerror})") from None
+    return {"image": out, "layout": layout_path, "texture_bytes": description["texture_bytes"]}
+
+
+def benchmark_crowd(scene, crowd, frames: int = 12, resolution=(256, 256)) -> dict:
+    """Median ms per draw mode (cache, skin, baked, static) for the crowd's character, agent count
+    and cache size, drawn side by side offscreen on Blender's GPU (render.timing.time_modes)."""
+    from .render import viewport
+    from .render.timing import time_modes
+
+    rt = built_crowd(scene, crowd)
+    agents = len(rt.agents) if rt.agents is not None else int(crowd.agent_count)
+    return time_modes(rt.character, rt.library, viewport.blender_backend(), agents=max(1, agents),
+                      resolution=tuple(resolution), frames=int(frames), cache_size=int(crowd.cache_size),
+                      warmup=1)
 
 
 # =================================================================================================

@@ -150,10 +150,8 @@ class CROWD_CACHE_OT_export_texture(_CrowdOperator, bpy.types.Operator):
         return {'RUNNING_MODAL'}
 
     def execute(self, context):
-        crowd = _active(context)
-        ok, _ = call_api(self, "Export Animation Texture", "export_animation_texture",
-                         crowd.character, [item.action for item in crowd.actions],
-                         bpy.path.abspath(self.filepath), rate=crowd.keyframe_rate)
+        ok, _ = call_api(self, "Export Animation Texture", "export_crowd_texture", context.scene,
+                         _active(context), bpy.path.abspath(self.filepath))
         if ok:
             self.report({'INFO'}, f"Wrote {self.filepath}")
         return {'FINISHED'} if ok else {'CANCELLED'}
@@ -179,9 +177,10 @@ class CROWD_CACHE_OT_benchmark(_CrowdOperator, bpy.types.Operator):
     bl_label = "Benchmark"
 
     def execute(self, context):
-        ok, report = call_api(self, "Benchmark", "benchmark_crowd", context.scene, _active(context))
+        ok, result = call_api(self, "Benchmark", "benchmark_crowd", context.scene, _active(context))
         if ok:
-            self.report({'INFO'}, str(report))
+            times = ", ".join(f"{mode} {ms:.1f} ms" for mode, ms in result["frame_ms"].items())
+            self.report({'INFO'}, f"{result['agents']} agents, median frame: {times}")
         return {'FINISHED'} if ok else {'CANCELLED'}
 
 

@@ -194,12 +194,9 @@ def test_operators_are_thin_and_say_what_is_missing(empty_file):
     assert crowd.character == arm and len(crowd.actions) >= 1
     assert bpy.ops.crowd_cache.rebuild() == {'FINISHED'}
     assert bpy.ops.crowd_cache.clear_cache() == {'FINISHED'}
-    for name in ("convert_to_objects", "benchmark"):
-        function = getattr(api, {"convert_to_objects": "convert_to_objects",
-                                 "benchmark": "benchmark_crowd"}[name], None)
-        if function is None:
-            with pytest.raises(RuntimeError, match="not available yet"):
-                getattr(bpy.ops.crowd_cache, name)()
+    if not hasattr(api, "convert_to_objects"):
+        with pytest.raises(RuntimeError, match="not available yet"):
+            bpy.ops.crowd_cache.convert_to_objects()
     crowd.cache_size = 0
     with pytest.raises(RuntimeError, match="Cache size is 0"):
         bpy.ops.crowd_cache.rebuild()
@@ -403,3 +400,13 @@ def test_non_finite_points_are_refused_by_name(empty_file):
     api.rebuild_crowd(scene, crowd)
     assert draw_handler.draw_crowds(bpy.context) == 0
     assert state.runtime(scene, crowd).error.startswith("Point object 'Spots': 1 points have")
+
+
+def test_export_and_benchmark_operators(demo_crowd, tmp_path):
+    scene, crowd = demo_crowd
+    crowd.agent_count = 4
+    path = tmp_path / "walk.exr"
+    assert bpy.ops.crowd_cache.export_texture(filepath=str(path)) == {'FINISHED'}
+    assert path.stat().st_size > 0 and (tmp_path / "walk.json").exists()
+    result = api.benchmark_crowd(scene, crowd, frames=1, resolution=(32, 32))
+    assert result["agents"] == 4 and set(result["frame_ms"]) == {"cache", "skin", "baked", "static"}

@@ -29,6 +29,7 @@ def write_exr(path: str, image: np.ndarray):
         try:
             block.save()
         except RuntimeError as error:
-            raise CrowdCacheError(f"file '{path}': cannot be written ({str(error).strip()})") from None
+            reason = str(error).strip().splitlines()[0].removeprefix("Error: ")
+            raise CrowdCacheError(f"file '{path}': cannot be written ({reason})") from None
     finally:
         bpy.data.images.remove(block)

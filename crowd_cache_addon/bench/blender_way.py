@@ -13,23 +13,39 @@ import time
 
 import numpy as np
 
-from .common import FPS, action_table, median, uniform_crowd
+from ..core import skinning
+from .common import FIGURE4_KEYS, FPS, action_rates, action_table, median, uniform_crowd
 
 FIRST_FRAME = 1  # the demo's actions start at scene frame 1
 
 
 def _template():
+    """The demo in a new file, extracted as the GPU sections see it, then taken out of the scene
+    (its data stays, for the copies)."""
     import bpy
 
-    from ..blender import sources
+    from ..blender import extract, sources
 
     scene = sources.open_source("demo")
     arm = next(o for o in scene.objects if o.type == "ARMATURE")
     body = next(o for o in scene.objects if o.type == "MESH" and o.parent == arm)
+    character, library = extract.extract(arm, actions=list(FIGURE4_KEYS), rates=action_rates())
     for obj in (body, arm):
         scene.collection.objects.unlink(obj)
     scene.render.fps, scene.render.fps_base = int(FPS), 1.0
-    return bpy, scene, arm, body
+    return bpy, scene, arm, body, character, library
+
+
+def deviation(character, library, crowd, seconds, deformed) -> float:
+    """Largest distance between Blender's deformed agents and this project's crowd at the same
+    time (two keyframes blended), as a fraction of the character's diagonal."""
+    states = crowd.states_at(library.table, seconds)
+    worst = 0.0
+    for i in range(len(deformed)):  # a handful of agents, once: a check, not the timed path
+        ours, _ = skinning.skin_between(character, library, int(states.action[i]), int(states.keyframe[i]),
+                                        float(states.weight[i]))
+        worst = max(worst, float(np.linalg.norm(ours - deformed[i].reshape(-1, 3), axis=1).max()))
+    return worst / character.diagonal
 
 
 def _add_agent(bpy, scene, arm, body, index, action, offset, speed, transform, last_frame):
@@ -60,7 +76,7 @@ def _add_agent(bpy, scene, arm, body, index, action, offset, speed, transform, l
 
 
 def blender_way(params: dict) -> dict:
-    bpy, scene, arm, body = _template()
+    bpy, scene, arm, body, character, library = _template()
     table = action_table()
     actions = [bpy.data.actions[a.name] for a in table.actions]
     counts = sorted(params["agents"])
@@ -95,7 +111,10 @@ def blender_way(params: dict) -> dict:
         out["agents"][str(count)] = {
             "build_s": build_s, "frame_set_ms": median(frame_set_ms), "readback_ms": median(read_ms),
             "total_ms": median(total), "per_agent_ms": median(total) / count,
-            "deforms": bool(max(moved, default=0.0) > 0.0)}
+            "deforms": bool(max(moved, default=0.0) > 0.0),
+            # Evaluated meshes are in the agent's own space, the character's space.
+            "deviation_from_project_crowd": deviation(character, library, crowd, (frames - 1) / FPS,
+                                                      buffer[:min(count, 16)])}
     out["vertices"] = len(body.data.vertices)
     out["blender"] = bpy.app.version_string
     return out

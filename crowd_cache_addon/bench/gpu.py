@@ -5,7 +5,8 @@ Every configuration keeps its own renderer, planner and frame counter, and the c
 section take turns (a few frames each, round after round), so load from other processes spreads
 over all of them instead of landing on one. A frame's time runs from the agent states to
 `finish()` (the GPU done). CPU time is planning plus the renderer's draw call without that wait;
-own CPU time leaves out the backend's draw calls too, since on llvmpipe those run the vertex stage.
+own CPU time is this thread's CPU time outside every backend call (draws, clears, uploads): on
+llvmpipe those run the GPU's work or wait for it, and its threads share the cores.
 """
 
 from __future__ import annotations
@@ -21,14 +22,36 @@ from .common import (CACHE_SIZES, CURVES, FPS, OPT_LOOKAHEAD, curve_name, load_f
                      median, ratio, spacing_for, uniform_crowd)
 
 
+class Clocked:
+    """A backend whose calls' wall and thread CPU time are summed (the driver's share of a frame)."""
+
+    def __init__(self, backend):
+        self._backend = backend
+        self.seconds = self.cpu_seconds = 0.0
+
+    def __getattr__(self, name):
+        value = getattr(self._backend, name)
+        if not callable(value):
+            return value
+
+        def call(*args, **kwargs):
+            start, start_cpu = time.perf_counter(), time.thread_time()
+            try:
+                return value(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - start
+                self.cpu_seconds += time.thread_time() - start_cpu
+        return call
+
+
 class Run:
     """One configuration: mode 'cache' (with capacity, policy, planner) or a reference mode."""
 
     def __init__(self, backend, character, library, crowd, camera, size, mode, capacity=0,
                  policy="lru", planner="paper"):
-        self.backend, self.library, self.crowd, self.camera = backend, library, crowd, camera
+        self.backend, self.library, self.crowd, self.camera = Clocked(backend), library, crowd, camera
         self.mode, self.capacity, self.policy, self.planner_name = mode, capacity, policy, planner
-        self.renderer = CrowdRenderer(backend, character, library, capacity)
+        self.renderer = CrowdRenderer(self.backend, character, library, capacity)
         self.renderer.target(*size)
         self.planner = (Planner(library.table, capacity, policy, planner,
                                 bytes_per_key=self.renderer.cache_layout.bytes_per_slot)
@@ -40,7 +63,7 @@ class Run:
         return self.crowd.states_at(self.library.table, frame / FPS)
 
     def step(self, timed: bool):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         states = self.states(self.frame)
         if self.planner is None:
             plan = reference_plan(self.library, states, self.mode)
@@ -50,7 +73,10 @@ class Run:
         else:
             plan = self.planner.plan(states)
         plan_ms = (time.perf_counter() - start) * 1e3
+        self.backend.seconds = self.backend.cpu_seconds = 0.0
         timing = self.renderer.draw(plan, self.crowd, self.camera, self.mode)
+        driver_ms = self.backend.seconds * 1e3
+        own_cpu_ms = (time.thread_time() - start_cpu - self.backend.cpu_seconds) * 1e3
         self.backend.finish()
         frame_ms = (time.perf_counter() - start) * 1e3
         self.frame += 1
@@ -58,7 +84,8 @@ class Run:
             s = plan.stats
             self.samples.append({"frame_ms": frame_ms, "plan_ms": plan_ms, "draw_cpu_ms": timing.cpu_ms,
                                  "cpu_ms": plan_ms + timing.cpu_ms,
-                                 "own_cpu_ms": plan_ms + timing.prepare_ms, "skin_ops": s.skin_ops,
+                                 "own_cpu_ms": own_cpu_ms, "driver_ms": driver_ms,
+                                 "skin_ops": s.skin_ops,
                                  "cache_updates": s.cache_updates, "skinned": s.skinned,
                                  "blended": s.blended})
 
@@ -66,7 +93,7 @@ class Run:
         frame_ms = median(s["frame_ms"] for s in self.samples)
         out = {"mode": self.mode, "frames_timed": len(self.samples), "frame_ms": frame_ms,
                "fps": ratio(1000.0, frame_ms)}
-        for name in ("plan_ms", "draw_cpu_ms", "cpu_ms", "own_cpu_ms"):
+        for name in ("plan_ms", "draw_cpu_ms", "cpu_ms", "own_cpu_ms", "driver_ms"):
             out[name] = median(s[name] for s in self.samples)
         for name in ("skin_ops", "cache_updates", "skinned", "blended"):
             out[name] = float(np.mean([s[name] for s in self.samples])) if self.samples else None
@@ -168,15 +195,18 @@ def project_way(params: dict) -> dict:
     """This project's per-frame CPU and frame time at the crowd sizes of the Blender comparison."""
     character, library = load_figure4_character()
     backend = _backend()
-    size = tuple(params["resolution"])
-    out = {"resolution": list(size), "cache_size": params["cache_size"], "agents": {}}
+    out = {"cache_size": params["cache_size"], "configurations": {}}
     try:
-        for agents in params["agents"]:
-            crowd, camera = _scene(character, library, agents, size)
-            run = Run(backend, character, library, crowd, camera, size, "cache", params["cache_size"])
-            measure([run], params["warm"], params["rounds"], params["frames_per_round"])
-            out["agents"][str(agents)] = run.summary()
-            run.free()
+        for config, setup in params["configurations"].items():
+            size = tuple(setup["resolution"])
+            rows = out["configurations"][config] = {"resolution": list(size), "agent_scale": setup["agent_scale"],
+                                                    "agents": {}}
+            for agents in params["agents"]:
+                crowd, camera = _scene(character, library, agents, size, setup["agent_scale"])
+                run = Run(backend, character, library, crowd, camera, size, "cache", params["cache_size"])
+                measure([run], params["warm"], params["rounds"], params["frames_per_round"])
+                rows["agents"][str(agents)] = run.summary()
+                run.free()
     finally:
         backend.close()
     return out

@@ -42,16 +42,20 @@ def targets(sections: dict) -> list[dict]:
         add(f"{label} static, {config}", ratio(warm["fps"], ref["static"]["fps"]), 0.9 if judged else None)
     blender, project = _result(sections, "blender_way"), _result(sections, "project_way")
     if blender and project:
-        common = sorted(set(blender["agents"]) & set(project["agents"]), key=int)
+        full = project["configurations"].get("full-frame") or next(iter(project["configurations"].values()))
+        common = sorted(set(blender["agents"]) & set(full["agents"]), key=int)
         if common:
             n = common[-1]
-            b, p = blender["agents"][n]["total_ms"], project["agents"][n]
+            b, p = blender["agents"][n]["total_ms"], full["agents"][n]
             add(f"Blender's frame_set + read-back / this project's own CPU time, {n} agents",
                 ratio(b, p["own_cpu_ms"]), 50.0 if n == "1024" else None,
-                note="own CPU: planning, per-frame uploads and draw set-up; not the driver's draw calls")
-            add(f"Blender's frame_set + read-back / this project's CPU time with draw calls, {n} agents",
-                ratio(b, p["cpu_ms"]), note="on llvmpipe the draw calls run the vertex stage")
-            add(f"Blender's frame_set + read-back / this project's whole frame, {n} agents", ratio(b, p["frame_ms"]))
+                note="own CPU: agent states, planning, per-frame lists; no driver call")
+            add(f"Blender's frame_set + read-back / this project's CPU time with driver calls, {n} agents",
+                ratio(b, p["cpu_ms"]), note="on llvmpipe the driver calls run the vertex stage")
+            for config, data in project["configurations"].items():
+                if n in data["agents"]:
+                    add(f"Blender's frame_set + read-back / this project's whole frame ({config}), {n} agents",
+                        ratio(b, data["agents"][n]["frame_ms"]))
     planner = _result(sections, "planner")
     if planner:
         for agents, row in planner["agents"].items():
@@ -135,15 +139,19 @@ def plots(sections: dict, out: str) -> list[str]:
     if blender and project:
         fig, ax = plt.subplots(figsize=(6.5, 4.4))
         b = sorted(blender["agents"], key=int)
-        p = sorted(project["agents"], key=int)
         ax.plot([int(n) for n in b], [blender["agents"][n]["total_ms"] for n in b], "o-", color="tab:red",
                 label="Blender: frame_set + read-back")
         ax.plot([int(n) for n in b], [blender["agents"][n]["frame_set_ms"] for n in b], "o:", color="tab:red",
                 label="Blender: frame_set alone")
-        for key, style, label in (("frame_ms", "s-", "this project: whole frame (llvmpipe)"),
-                                  ("cpu_ms", "s--", "this project: CPU incl. draw calls"),
-                                  ("own_cpu_ms", "s:", "this project: own CPU (plan, uploads)")):
-            ax.plot([int(n) for n in p], [project["agents"][n][key] for n in p], style, color="tab:blue", label=label)
+        configs = project["configurations"]
+        for (config, key), style, label in (
+                (("full-frame", "frame_ms"), "s-", "this project: whole frame, full-frame (llvmpipe)"),
+                (("vertex-bound", "frame_ms"), "s--", "this project: whole frame, vertex-bound (llvmpipe)"),
+                (("full-frame", "own_cpu_ms"), "s:", "this project: own CPU (states, plan, lists)")):
+            if config in configs:
+                rows = configs[config]["agents"]
+                p = sorted(rows, key=int)
+                ax.plot([int(n) for n in p], [rows[n][key] for n in p], style, color="tab:blue", label=label)
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set(title="per-frame time against Blender's armature crowd", xlabel="agents", ylabel="ms per frame")
@@ -227,17 +235,19 @@ def tables(results: dict) -> str:
                      + markdown(["run", "fps", "ms/frame", "x skin", "paper fps", "paper x skin"], rows))
     blender, project = _result(sections, "blender_way"), _result(sections, "project_way")
     if blender or project:
-        counts = sorted(set((blender or {}).get("agents", {})) | set((project or {}).get("agents", {})), key=int)
+        b_rows = (blender or {}).get("agents", {})
+        configs = (project or {}).get("configurations", {})
+        full, vertex = (configs.get(c, {}).get("agents", {}) for c in ("full-frame", "vertex-bound"))
         rows = []
-        for n in counts:
-            b = (blender or {}).get("agents", {}).get(n, {})
-            p = (project or {}).get("agents", {}).get(n, {})
+        for n in sorted(set(b_rows) | set(full) | set(vertex), key=int):
+            b, p, v = b_rows.get(n, {}), full.get(n, {}), vertex.get(n, {})
             rows.append([n, _fmt(b.get("frame_set_ms"), 1), _fmt(b.get("readback_ms"), 1), _fmt(b.get("total_ms"), 1),
-                         _fmt(p.get("own_cpu_ms")), _fmt(p.get("cpu_ms"), 1), _fmt(p.get("frame_ms"), 1),
-                         _fmt(ratio(b.get("total_ms"), p.get("own_cpu_ms")), 0)])
+                         _fmt(p.get("own_cpu_ms")), _fmt(p.get("cpu_ms"), 1), _fmt(v.get("frame_ms"), 1),
+                         _fmt(p.get("frame_ms"), 1), _fmt(ratio(b.get("total_ms"), p.get("own_cpu_ms")), 0)])
         parts.append("## Blender's own way vs this project (ms per frame, medians)\n" + markdown(
             ["agents", "Blender frame_set", "Blender read-back", "Blender total", "project own CPU",
-             "project CPU + draw calls", "project whole frame", "Blender total / own CPU"], rows))
+             "project CPU + driver calls", "project frame, vertex-bound", "project frame, full-frame",
+             "Blender total / own CPU"], rows))
     memory = _result(sections, "memory")
     if memory:
         rows = [[name, r["bytes_per_slot"], f"{r['bytes']:,}", _fmt(r["mib"])] for name, r in memory["caches"].items()]

@@ -30,13 +30,13 @@ def profile(name: str) -> dict:
                      "cache_sizes": CACHE_SIZES},
         "planner": {"agents": [1000, 10000, 100000], "planners": ["paper", "coherent"], "cache_size": 64,
                     "frames": 48},
-        "blender_way": {"agents": [64, 256, 1024], "warm": 2, "frames": 5},
-        "project_way": {"agents": [64, 256, 1024], "resolution": FULL_FRAME, "cache_size": 64,
-                        "warm": 2, "rounds": 3, "frames_per_round": 2},
+        "blender_way": {"agents": [64, 256, 1024], "warm": 2, "frames": 8},
+        "project_way": {"agents": [64, 256, 1024], "configurations": SETUPS, "cache_size": 64,
+                        "warm": 2, "rounds": 8, "frames_per_round": 1},
         "figure4": {"agents": 1024, "configurations": SETUPS, "cache_sizes": CACHE_SIZES,
-                    "curves": CURVES, "warm": 2, "rounds": 3, "frames_per_round": 2},
+                    "curves": CURVES, "warm": 2, "rounds": 8, "frames_per_round": 1},
         "scalability": {"agents": 10000, "resolution": FULL_FRAME, "cache_sizes": [64, 128],
-                        "warm": 2, "rounds": 2, "frames_per_round": 2},
+                        "warm": 2, "rounds": 4, "frames_per_round": 1},
     }
     if name == "full":
         return full
@@ -44,20 +44,20 @@ def profile(name: str) -> dict:
     quick["skin_ops"].update(frames=96)
     quick["planner"].update(frames=12)
     quick["blender_way"].update(agents=[64, 256], warm=1, frames=3)
-    quick["project_way"].update(agents=[64, 256], warm=1, rounds=2, frames_per_round=1)
+    quick["project_way"].update(agents=[64, 256], warm=1, rounds=3)
     quick["figure4"].update(agents=256, cache_sizes=[0, 32, 64, KEYS], curves=CURVES[:2] + CURVES[4:],
-                            warm=1, rounds=2, frames_per_round=1)
-    quick["scalability"].update(agents=2000, warm=1, rounds=1, frames_per_round=2)
+                            warm=1, rounds=3)
+    quick["scalability"].update(agents=2000, warm=1, rounds=2)
     if name == "quick":
         return quick
     tiny = json.loads(json.dumps(quick))
     tiny["skin_ops"].update(agents=32, frames=8, cache_sizes=[0, 8])
     tiny["planner"].update(agents=[100], frames=3)
     tiny["blender_way"].update(agents=[2, 4], frames=2)
-    tiny["project_way"].update(agents=[4], resolution=[32, 32], rounds=1)
-    tiny["figure4"].update(agents=16, configurations={"vertex-bound": {"resolution": [16, 16], "agent_scale": 1e-4},
-                                           "full-frame": {"resolution": [32, 32], "agent_scale": 1.0}},
-                           cache_sizes=[0, 8], curves=CURVES[:1], rounds=1)
+    small = {"vertex-bound": {"resolution": [16, 16], "agent_scale": 1e-4},
+             "full-frame": {"resolution": [32, 32], "agent_scale": 1.0}}
+    tiny["project_way"].update(agents=[4], configurations=small, rounds=1)
+    tiny["figure4"].update(agents=16, configurations=small, cache_sizes=[0, 8], curves=CURVES[:1], rounds=1)
     tiny["scalability"].update(agents=32, resolution=[32, 32], cache_sizes=[8, 16])
     return tiny
 
@@ -114,8 +114,6 @@ def run_section(name: str, params: dict, scratch: str) -> dict:
 
 
 def run(out: str, profile_name: str = "full", sections=None, progress=sys.stderr) -> dict:
-    from . import report
-
     params = profile(profile_name)
     chosen = sections or SECTIONS
     os.makedirs(out, exist_ok=True)
@@ -129,6 +127,13 @@ def run(out: str, profile_name: str = "full", sections=None, progress=sys.stderr
             results["sections"][name] = record
             status = f"error: {record['error']}" if "error" in record else "done"
             progress.write(f" {status} ({record['seconds']:.1f} s)\n")
+    results["load_after"] = _load()
+    return _finish(results, out)
+
+
+def _finish(results: dict, out: str) -> dict:
+    from . import report
+
     results["targets"] = report.targets(results["sections"])
     results["plots"] = report.plots(results["sections"], out)
     path = os.path.join(out, "results.json")
@@ -136,3 +141,16 @@ def run(out: str, profile_name: str = "full", sections=None, progress=sys.stderr
         json.dump(results, f, indent=1)
     os.replace(path + ".partial", path)
     return results
+
+
+def replot(out: str) -> dict:
+    """Targets, plots and results.json again from an earlier run's results (nothing measured)."""
+    from ..core.errors import SpecError
+
+    path = os.path.join(out, "results.json")
+    try:
+        with open(path, encoding="utf-8") as f:
+            results = json.load(f)
+    except (OSError, ValueError) as error:
+        raise SpecError(f"--replot: cannot read {path} ({error})") from None
+    return _finish(results, out)

@@ -11,6 +11,8 @@ def add_arguments(parser):
     size = parser.add_mutually_exclusive_group()
     size.add_argument("--quick", action="store_true", help="smaller crowds and fewer frames (a few minutes)")
     size.add_argument("--tiny", action="store_true", help="the smallest sizes, for the smoke test (not a measurement)")
+    parser.add_argument("--replot", action="store_true",
+                        help="measure nothing: redraw the plots and the table from DIR/results.json")
     parser.add_argument("--sections", default=None,
                         help="comma-separated subset of: memory, skin_ops, planner, blender_way, "
                              "project_way, figure4, scalability (default all)")
@@ -19,6 +21,10 @@ def add_arguments(parser):
 def run(args) -> int:
     from ..bench import report, runner
 
+    if args.replot:
+        results = runner.replot(args.out)
+        print(report.tables(results))
+        return 0
     sections = None
     if args.sections:
         sections = [s.strip() for s in args.sections.split(",") if s.strip()]

@@ -96,6 +96,11 @@ def export_texture(source: str, out: str, armature: str | None = None, rate: flo
     from .blender.exr import write_exr
     from .core import export_format, texture
 
+    folder = os.path.dirname(os.path.abspath(out))
+    try:  # before any work, and before Blender logs its own complaint
+        os.makedirs(folder, exist_ok=True)
+    except OSError as error:
+        raise CrowdCacheError(f"file '{out}': cannot be written ({error.strerror})") from None
     character, library = load_character(source, armature, rate, actions, rates)
     texels = texture.animation_texture(library)  # refuses layouts over the GPU limits
     layout_path = os.path.splitext(out)[0] + ".json"

@@ -103,3 +103,12 @@ def test_no_gpu_is_one_line_and_writes_nothing(tmp_path):
     assert result.returncode == 2 and len(lines) == 1 and "EGL" in lines[0], result.stderr
     assert "Traceback" not in result.stderr
     assert not out.exists()
+
+
+def test_blender_and_moderngl_backends_give_the_same_pictures(tmp_path):
+    # Each backend in its own process: a moderngl context and Blender's GPU never share one.
+    render(tmp_path / "moderngl", "--frames", "2:3", "--backend", "moderngl")
+    render(tmp_path / "blender", "--frames", "2:3", "--backend", "blender")
+    for n in (2, 3):
+        a, b = picture(tmp_path / "moderngl" / f"frame_{n:04d}.png"), picture(tmp_path / "blender" / f"frame_{n:04d}.png")
+        assert (np.abs(a - b).max(axis=2) > 2).mean() <= 0.001

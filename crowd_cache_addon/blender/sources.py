@@ -21,27 +21,39 @@ def _empty_file():
 
 
 @contextlib.contextmanager
-def _stdout_to_stderr():
-    """Importers print progress on stdout; the command line keeps stdout for its JSON."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    os.dup2(2, 1)
-    try:
+def _quiet():
+    """Blender's loaders and importers log on stdout and stderr; the command line keeps stdout for
+    its JSON and stderr for one line. Failures still surface as our own one-line errors.
+    Set CROWD_CACHE_DEBUG=1 to see the logs."""
+    if os.environ.get("CROWD_CACHE_DEBUG"):
         yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with open(os.devnull, "w") as sink:
+        os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
 
 
 def _silently(operator, **kwargs):
-    """Run an importer with its chatter on stderr; a failure becomes one line of ours."""
+    """Run a loader or importer quietly; a failure becomes one line of ours."""
     try:
-        with _stdout_to_stderr():
+        with _quiet():
             result = operator(**kwargs)
     except RuntimeError as error:
-        first = str(error).strip().splitlines()[-1] if str(error).strip() else "import failed"
-        raise CharacterError(f"file '{kwargs.get('filepath')}': cannot be read ({first})") from None
+        lines = str(error).strip().splitlines() or ["import failed"]
+        reason = lines[-1].removeprefix("Error: ")
+        raise CharacterError(f"file '{kwargs.get('filepath')}': cannot be read ({reason})") from None
     if "FINISHED" not in result:
         raise CharacterError(f"file '{kwargs.get('filepath')}': the importer gave up ({', '.join(result)})")
 
@@ -51,7 +63,7 @@ def open_source(source: str):
     if source == "demo":
         from .demo_character import build_demo
 
-        with _stdout_to_stderr():
+        with _quiet():
             _empty_file()
             build_demo(bpy.context.scene)
         return bpy.context.scene
@@ -62,7 +74,7 @@ def open_source(source: str):
     if extension == ".blend":
         _silently(bpy.ops.wm.open_mainfile, filepath=path, load_ui=False)
     elif extension in IMPORTERS:
-        with _stdout_to_stderr():
+        with _quiet():
             _empty_file()
         _silently(getattr(bpy.ops.import_scene, IMPORTERS[extension]), filepath=path)
     else:

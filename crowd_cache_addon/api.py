@@ -269,6 +269,23 @@ def export_crowd_texture(scene, crowd, out: str) -> dict:
     return {"image": out, "layout": layout_path, "texture_bytes": description["texture_bytes"]}
 
 
+def convert_to_objects(scene, crowd, progress=None):
+    """The crowd as real armature and mesh copies (one NLA strip each) in a new collection, for
+    final renders; agents from points are taken as they stand at the current frame. Returns the
+    collection. progress(done, total) is called after each agent."""
+    import bpy
+
+    from .ui import convert, sources
+
+    rt = built_crowd(scene, crowd)
+    if crowd.source == 'POINTS':
+        agents = sources.points_crowd(crowd, rt.library.table, crowd.point_object,
+                                      bpy.context.evaluated_depsgraph_get())
+    else:
+        agents = sources.scatter_crowd(crowd, rt.library.table)
+    return convert.convert(scene, crowd, rt.character, rt.library, agents, progress)
+
+
 def benchmark_crowd(scene, crowd, frames: int = 12, resolution=(256, 256)) -> dict:
     """Median ms per draw mode (cache, skin, baked, static) for the crowd's character, agent count
     and cache size, drawn side by side offscreen on Blender's GPU (render.timing.time_modes)."""

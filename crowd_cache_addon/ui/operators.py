@@ -32,6 +32,16 @@ def call_api(operator, label: str, name: str, *args, **kwargs):
         return False, None
 
 
+def _agent_count(context, crowd) -> int:
+    if crowd.source == 'SCATTER':
+        return int(crowd.agent_count)
+    if crowd.point_object is None:
+        return 0
+    from .sources import evaluated_point_count
+
+    return evaluated_point_count(crowd.point_object, context.evaluated_depsgraph_get())
+
+
 class _CrowdOperator:
     @classmethod
     def poll(cls, context):
@@ -164,9 +174,28 @@ class CROWD_CACHE_OT_convert_to_objects(_CrowdOperator, bpy.types.Operator):
     bl_label = "Convert to Objects"
     bl_options = {'REGISTER', 'UNDO'}
 
+    def invoke(self, context, event):
+        from .convert import WARN_ABOVE_AGENTS
+
+        count = _agent_count(context, _active(context))
+        if count > WARN_ABOVE_AGENTS:
+            return context.window_manager.invoke_confirm(
+                self, event, title="Convert to Objects",
+                message=f"This makes {count} armatures and their meshes; it may take a while")
+        return self.execute(context)
+
     def execute(self, context):
-        ok, _ = call_api(self, "Convert to Objects", "convert_to_objects", context.scene,
-                         _active(context))
+        crowd = _active(context)
+        window_manager = context.window_manager
+        window_manager.progress_begin(0, max(1, _agent_count(context, crowd)))
+        try:
+            ok, collection = call_api(
+                self, "Convert to Objects", "convert_to_objects", context.scene, crowd,
+                progress=lambda done, _total: window_manager.progress_update(done))
+        finally:
+            window_manager.progress_end()
+        if ok:
+            self.report({'INFO'}, f"Made {len(collection.objects)} objects in '{collection.name}'")
         return {'FINISHED'} if ok else {'CANCELLED'}
 
 

@@ -410,3 +410,55 @@ def test_export_and_benchmark_operators(demo_crowd, tmp_path):
     assert path.stat().st_size > 0 and (tmp_path / "walk.json").exists()
     result = api.benchmark_crowd(scene, crowd, frames=1, resolution=(32, 32))
     assert result["agents"] == 4 and set(result["frame_ms"]) == {"cache", "skin", "baked", "static"}
+
+
+def test_convert_to_objects_plays_each_agent_as_the_crowd_does(empty_file):
+    """Blender's own deformation of the converted copies, at a frame where every agent sits on a
+    keyframe, against the crowd's skinning of that keyframe (placed by the agent's transform)."""
+    from crowd_cache_addon.blender.extract import character_meshes
+    from crowd_cache_addon.core.skinning import skin_keyframe
+
+    scene = empty_file
+    scene.render.fps, scene.frame_end = 24, 48
+    arm = build_demo(scene, name="Hero")
+    crowd = api.add_crowd(scene, arm, "converted")
+    rt = api.rebuild_crowd(scene, crowd)
+    rate = rt.library.table.rates[0]
+    mesh = bpy.data.meshes.new("Spots")
+    mesh.vertices.add(2)
+    mesh.vertices.foreach_set("co", [0.0, 0.0, 0.0, 3.0, 1.0, 0.0])
+    mesh.attributes.new("crowd_action", 'INT', 'POINT').data.foreach_set("value", [0, 0])
+    mesh.attributes.new("crowd_offset", 'FLOAT', 'POINT').data.foreach_set("value", [2 / rate, 0.0])
+    mesh.attributes.new("crowd_speed", 'FLOAT', 'POINT').data.foreach_set("value", [1.0, 2.0])
+    spots = bpy.data.objects.new("Spots", mesh)
+    scene.collection.objects.link(spots)
+    crowd = scene.crowd_cache.crowds["converted"]
+    crowd.source, crowd.point_object = 'POINTS', spots
+    objects_before = set(bpy.data.objects)
+
+    collection = api.convert_to_objects(scene, crowd)
+    made = set(bpy.data.objects) - objects_before
+    parts = character_meshes(arm, scene)
+    assert made == set(collection.objects) and len(made) == 2 * (1 + len(parts))
+
+    frame = round(24 / rate)  # one keyframe later at speed 1, two at speed 2
+    scene.frame_set(frame)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    table = rt.library.table
+    agents = sources.points_crowd(crowd, table, spots, depsgraph)
+    states = agents.states_at(table, frame / 24)
+    assert list(states.keyframe) == [3, 2] and np.allclose(states.weight, 0.0, atol=1e-4)
+    for i in range(2):
+        expected, _ = skin_keyframe(rt.character, rt.library, 0, int(states.keyframe[i]))
+        expected = expected @ agents.transforms[i][:, :3].T + agents.transforms[i][:, 3]
+        got = []
+        for part, _bone in parts:
+            copy = bpy.data.objects[f"converted.{i:04d}.{part.name}"].evaluated_get(depsgraph)
+            data = copy.to_mesh()
+            co = np.empty(len(data.vertices) * 3)
+            data.vertices.foreach_get("co", co)
+            world = np.array(copy.matrix_world)
+            got.append(co.reshape(-1, 3) @ world[:3, :3].T + world[:3, 3])
+            copy.to_mesh_clear()
+        error = np.abs(np.concatenate(got) - expected).max()
+        assert error < 1e-3 * rt.character.diagonal, (i, error)

@@ -1,0 +1,97 @@
+"""Convert to Objects: a crowd as real Blender objects, for final renders in EEVEE or Cycles.
+
+Each agent becomes a copy of the character's armature object (sharing its armature data) and of
+every mesh object of the character (sharing the mesh data), placed by the agent's transform, and
+playing its action through one NLA strip whose start and scale give the agent's time offset and
+speed (repeated for looping actions). Everything goes into one new collection, so nothing of the
+user's existing data changes and one undo step removes it all.
+
+The crowd's action time at scene frame F is start + fps * (offset + speed * F / fps) on the
+action's frame range (the sampling in blender/sampling.py spreads keyframes evenly over it), so a
+strip starting at frame -fps * offset / speed with scale 1 / speed plays exactly that.
+"""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from ..core.errors import CrowdCacheError
+
+WARN_ABOVE_AGENTS = 200  # the operator asks before making more objects than this
+
+
+def _agent_matrix(transform) -> Matrix:
+    m = np.eye(4)
+    m[:3, :] = transform
+    return Matrix(m.tolist())
+
+
+def _speed_checked(speeds, crowd_name):
+    bad = np.flatnonzero(~(np.asarray(speeds) > 0))
+    if len(bad):
+        raise CrowdCacheError(f"Crowd '{crowd_name}': agent {int(bad[0])} has speed "
+                              f"{float(speeds[bad[0]]):g}; NLA strips need a positive speed")
+
+
+def convert(scene, crowd, character, library, agents, progress=None):
+    """Make the objects; returns the new collection. progress(done, total) after each agent."""
+    from ..blender.extract import character_meshes
+    from ..blender.sampling import slot_for
+
+    armature = crowd.character
+    meshes = character_meshes(armature, scene)
+    _speed_checked(agents.speed, crowd.name)
+    fps = scene.render.fps / scene.render.fps_base
+    actions = [item.action for item in crowd.actions]
+    slots = [slot_for(armature, action) for action in actions]
+    scene_end = scene.frame_end
+    collection = bpy.data.collections.new(f"{crowd.name} Objects")
+    scene.collection.children.link(collection)
+    total = len(agents)
+    for i in range(total):  # one-off object creation, not the per-frame path
+        place = _agent_matrix(agents.transforms[i])
+        agent = armature.copy()  # shares the armature data
+        agent.name = f"{crowd.name}.{i:04d}"
+        agent.animation_data_clear()
+        agent.matrix_world = place @ armature.matrix_world
+        collection.objects.link(agent)
+        _play(agent, actions[agents.action[i]], slots[agents.action[i]],
+              library.table.loops[agents.action[i]], float(agents.offset[i]), float(agents.speed[i]),
+              fps, scene_end)
+        for mesh, bone in meshes:
+            part = mesh.copy()  # shares the mesh data
+            part.name = f"{agent.name}.{mesh.name}"
+            collection.objects.link(part)
+            for modifier in part.modifiers:
+                if modifier.type == 'ARMATURE' and modifier.object == armature:
+                    modifier.object = agent
+            if mesh.parent == armature:
+                part.parent = agent  # keeps the original parent inverse: the same relative place
+                if bone is not None:
+                    part.parent_type, part.parent_bone = 'BONE', bone
+            else:
+                part.parent = agent
+                part.matrix_parent_inverse = agent.matrix_world.inverted()
+                part.matrix_world = place @ mesh.matrix_world
+        if progress is not None:
+            progress(i + 1, total)
+    return collection
+
+
+def _play(agent, action, slot, loop, offset, speed, fps, scene_end):
+    start, end = (float(x) for x in action.frame_range)
+    data = agent.animation_data_create()
+    track = data.nla_tracks.new()
+    strip = track.strips.new(action.name, 0, action)
+    if slot is not None:
+        strip.action_slot = slot
+    strip.action_frame_start, strip.action_frame_end = start, end
+    strip.scale = 1.0 / speed
+    length = (end - start) / speed  # scene frames per repeat
+    strip.repeat = max(1.0, math.ceil((scene_end + offset * fps / speed) / length) + 1) if loop else 1.0
+    strip.frame_start_ui = -offset * fps / speed
+    strip.extrapolation = 'HOLD'

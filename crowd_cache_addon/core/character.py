@@ -22,7 +22,7 @@ class WeightReport:
     """What fitting every vertex to four influences cost."""
 
     vertices_trimmed: int = 0  # vertices that had more than four influences
-    max_dropped_weight: float = 0.0  # largest single weight dropped (before renormalising)
+    max_dropped_weight: float = 0.0  # largest weight dropped, as a fraction of its vertex's total
     vertices_unweighted: int = 0  # vertices bound to the root bone because they had no weight
 
 
@@ -35,7 +35,7 @@ class Character:
     bone_indices: np.ndarray  # (V, 4) uint16, unused influences point at bone 0 with weight 0
     bone_weights: np.ndarray  # (V, 4) float32, rows sum to 1
     bone_names: list[str]
-    inverse_bind: np.ndarray  # (B, 4, 4) float32, rest-space inverse of each bone's bind matrix
+    inverse_bind: np.ndarray  # (B, 4, 4) float32, inverse of each bone's rest matrix in character space
     weights: WeightReport = field(default_factory=WeightReport)
     warnings: list[str] = field(default_factory=list)
 

@@ -1,0 +1,50 @@
+"""`demo`: render the built-in demo crowd (1,024 agents, 48 frames, cache 64, LRU) and print a
+summary table of what the keyframe cache saved. It is `render demo` with those settings."""
+
+from .render import parse_resolution
+
+
+def add_arguments(parser):
+    parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    parser.add_argument("--backend", default="moderngl", help="moderngl or blender (default moderngl)")
+    parser.add_argument("--resolution", default="960x540", help="WIDTHxHEIGHT (default 960x540)")
+    parser.add_argument("--view", default="eye", help="camera: eye, above or top (default eye)")
+
+
+def _row(label, frames, name=None):
+    def total(key):
+        return sum(f[key] for f in frames)
+
+    def median(key):
+        values = sorted(f[key] for f in frames if f[key] is not None)
+        return f"{values[len(values) // 2]:.2f}" if values else "n/a"
+
+    hits, misses = total("hits"), total("misses")
+    hit_rate = hits / (hits + misses) if hits + misses else 1.0
+    return (f"{label:<22}{total('cache_updates'):>7}{total('blended'):>9}{total('skinned'):>9}"
+            f"{total('skin_ops'):>10}{hit_rate:>9.0%}{median('cpu_ms'):>9}{median('gpu_ms'):>10}")
+
+
+def run(args) -> int:
+    import sys
+
+    from .. import api
+
+    stats = api.render_frames("demo", args.out, backend=args.backend, agents=1024, frames=(1, 48),
+                              cache_size=64, policy="lru", planner="paper", mode="cache",
+                              resolution=parse_resolution(args.resolution), view=args.view,
+                              progress=sys.stderr)
+    frames = stats["per_frame"]
+    print(f"Crowd Cache demo: {stats['agents']} agents of {stats['character']['vertices']} vertices, "
+          f"48 frames, cache of 64 keyframes ({stats['cache']['bytes'] / 2**20:.2f} MiB), LRU, "
+          f"{stats['backend']} -> {args.out}/frame_NNNN.png")
+    print(f"{'':<22}{'baked':>7}{'blended':>9}{'skinned':>9}{'skin ops':>10}{'hits':>9}"
+          f"{'cpu ms':>9}{'gpu ms':>10}")
+    print(_row("frame 1 (cold cache)", frames[:1]))
+    print(_row("frames 2-48", frames[1:]))
+    print(_row("all frames", frames))
+    everyone = stats["agents"] * len(frames)
+    used = sum(f["skin_ops"] for f in frames)
+    print(f"Skinning every agent: {everyone} skin ops; with the cache: {used} "
+          f"({everyone / max(used, 1):.1f}x fewer). Times: medians; cpu = planning + uploads.")
+    return 0

@@ -1,7 +1,7 @@
 """Operators: each gathers its context, calls one api function and reports the outcome.
 
-An api function that has not landed yet gives a clear "not available yet" report instead of a
-fake result. Errors of ours (CrowdCacheError) become one ERROR report and CANCELLED.
+Errors of ours (CrowdCacheError) become one ERROR report and CANCELLED; nothing else is caught,
+so a bug shows as one (rather than being hidden).
 """
 
 import bpy
@@ -19,12 +19,8 @@ def _active(context):
         return None
 
 
-def call_api(operator, label: str, name: str, *args, **kwargs):
-    """Call api.<name>; returns (ok, result) after reporting any failure on `operator`."""
-    function = getattr(api, name, None)
-    if function is None:
-        operator.report({'ERROR'}, f"{label} is not available yet (api.{name} has not landed)")
-        return False, None
+def call_api(operator, function, *args, **kwargs):
+    """Call an api function; returns (ok, result) after reporting any failure on `operator`."""
     try:
         return True, function(*args, **kwargs)
     except CrowdCacheError as error:
@@ -62,7 +58,7 @@ class CROWD_CACHE_OT_add_crowd(bpy.types.Operator):
     def execute(self, context):
         active = context.active_object
         character = active if active is not None and active.type == 'ARMATURE' else None
-        ok, _ = call_api(self, "Add Crowd", "add_crowd", context.scene, character)
+        ok, _ = call_api(self, api.add_crowd, context.scene, character)
         return {'FINISHED'} if ok else {'CANCELLED'}
 
 
@@ -126,7 +122,7 @@ class CROWD_CACHE_OT_rebuild(_CrowdOperator, bpy.types.Operator):
         window_manager = context.window_manager
         window_manager.progress_begin(0, max(1, len(crowd.actions)))  # the cursor shows progress
         try:
-            ok, _ = call_api(self, "Rebuild", "rebuild_crowd", context.scene, crowd,
+            ok, _ = call_api(self, api.rebuild_crowd, context.scene, crowd,
                              progress=lambda done, _total: window_manager.progress_update(done))
         finally:
             window_manager.progress_end()
@@ -141,7 +137,7 @@ class CROWD_CACHE_OT_clear_cache(_CrowdOperator, bpy.types.Operator):
     bl_label = "Clear Cache"
 
     def execute(self, context):
-        ok, _ = call_api(self, "Clear Cache", "clear_cache", context.scene, _active(context))
+        ok, _ = call_api(self, api.clear_cache, context.scene, _active(context))
         handlers.tag_view3d_redraw()
         return {'FINISHED'} if ok else {'CANCELLED'}
 
@@ -160,7 +156,7 @@ class CROWD_CACHE_OT_export_texture(_CrowdOperator, bpy.types.Operator):
         return {'RUNNING_MODAL'}
 
     def execute(self, context):
-        ok, _ = call_api(self, "Export Animation Texture", "export_crowd_texture", context.scene,
+        ok, _ = call_api(self, api.export_crowd_texture, context.scene,
                          _active(context), bpy.path.abspath(self.filepath))
         if ok:
             self.report({'INFO'}, f"Wrote {self.filepath}")
@@ -190,7 +186,7 @@ class CROWD_CACHE_OT_convert_to_objects(_CrowdOperator, bpy.types.Operator):
         window_manager.progress_begin(0, max(1, _agent_count(context, crowd)))
         try:
             ok, collection = call_api(
-                self, "Convert to Objects", "convert_to_objects", context.scene, crowd,
+                self, api.convert_to_objects, context.scene, crowd,
                 progress=lambda done, _total: window_manager.progress_update(done))
         finally:
             window_manager.progress_end()
@@ -206,7 +202,7 @@ class CROWD_CACHE_OT_benchmark(_CrowdOperator, bpy.types.Operator):
     bl_label = "Benchmark"
 
     def execute(self, context):
-        ok, result = call_api(self, "Benchmark", "benchmark_crowd", context.scene, _active(context))
+        ok, result = call_api(self, api.benchmark_crowd, context.scene, _active(context))
         if ok:
             times = ", ".join(f"{mode} {ms:.1f} ms" for mode, ms in result["frame_ms"].items())
             self.report({'INFO'}, f"{result['agents']} agents, median frame: {times}")

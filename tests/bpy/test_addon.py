@@ -185,7 +185,7 @@ def test_settings_survive_save_and_reopen(demo_crowd, tmp_path):
     assert draw_handler.draw_crowds(bpy.context) == 1
 
 
-def test_operators_are_thin_and_say_what_is_missing(empty_file):
+def test_operators_are_thin_and_report_errors(empty_file):
     scene = empty_file
     arm = build_demo(scene, name="Hero")
     bpy.context.view_layer.objects.active = arm
@@ -194,9 +194,6 @@ def test_operators_are_thin_and_say_what_is_missing(empty_file):
     assert crowd.character == arm and len(crowd.actions) >= 1
     assert bpy.ops.crowd_cache.rebuild() == {'FINISHED'}
     assert bpy.ops.crowd_cache.clear_cache() == {'FINISHED'}
-    if not hasattr(api, "convert_to_objects"):
-        with pytest.raises(RuntimeError, match="not available yet"):
-            bpy.ops.crowd_cache.convert_to_objects()
     crowd.cache_size = 0
     with pytest.raises(RuntimeError, match="Cache size is 0"):
         bpy.ops.crowd_cache.rebuild()

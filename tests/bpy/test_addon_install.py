@@ -9,6 +9,7 @@ import zipfile
 
 import bpy  # before addon_utils, which bpy puts on sys.path
 import addon_utils
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -48,6 +49,25 @@ def _our_app_handlers() -> int:
                if getattr(function, "__module__", "").startswith(MODULE))
 
 
+def _draw_offscreen(draw_handler, rt):
+    """One frame through the installed draw handler's own function, into an offscreen buffer."""
+    import gpu
+
+    importlib.import_module(MODULE + ".crowd_cache_addon.render.viewport").blender_backend()
+    camera_module = importlib.import_module(MODULE + ".crowd_cache_addon.render.camera")
+    camera = camera_module.frame_crowd(rt.crowd.transforms, rt.character.bounds(), 1.0, "above")
+    offscreen = gpu.types.GPUOffScreen(32, 32)
+    try:
+        with offscreen.bind():
+            framebuffer = gpu.state.active_framebuffer_get()
+            framebuffer.clear(color=(0.0, 0.0, 0.0, 1.0), depth=1.0)
+            assert draw_handler.draw_crowds(bpy.context, camera) == 1, rt.error
+            pixels = np.asarray(framebuffer.read_color(0, 0, 32, 32, 4, 0, "UBYTE")).ravel(order="F")
+    finally:
+        offscreen.free()
+    assert rt.stats["drawn"] and (pixels.reshape(32, 32, 4)[..., :3].sum(axis=-1) > 0).any()
+
+
 def test_install_enable_use_disable(zip_path):
     result = bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo='user_default',
                                                       enable_on_install=True)
@@ -72,7 +92,9 @@ def test_install_enable_use_disable(zip_path):
     api.rebuild_crowd(scene, crowd)
     draw_handler = sys.modules[MODULE + ".crowd_cache_addon.ui.draw_handler"]
     assert draw_handler.draw_crowds(bpy.context) == 1
-    assert registration._debug_state()["callback_errors"] == 0
+    _draw_offscreen(draw_handler, sys.modules[MODULE + ".crowd_cache_addon.ui.state"].runtime(scene, crowd))
+    debug = registration._debug_state()
+    assert debug["callback_errors"] == 0 and debug["gpu_objects"] == 1
 
     for _ in range(3):  # enable and disable cycles keep exactly one of each
         addon_utils.disable(MODULE, default_set=True)

@@ -54,17 +54,19 @@ def _row_texture(data: np.ndarray, rows: int) -> np.ndarray:
 
 
 def reference_plan(library: AnimationLibrary, states, mode: str) -> FramePlan:
-    """The plan of a reference mode that has no cache decisions: 'skin' and 'static' draw everyone
-    from the animation (or rest) directly, 'baked' blends everyone from a cache holding every key."""
+    """The plan of a reference mode that has no cache decisions: 'skin' and 'static' draw
+    everyone from the animation (or rest) directly, 'baked' blends everyone from a cache holding
+    every key."""
     n = len(states)
     blended = np.full(n, mode == "baked")
     slot0 = np.where(blended, states.key0, -1).astype(np.int32)
     none = np.zeros(0, dtype=np.int32)
     stats = FrameStats(cache_updates=0, skinned=int(n if mode == "skin" else 0),
                        blended=int(blended.sum()), hits=0, misses=0, resident=0, bytes_resident=0)
+    slot1 = np.where(blended, slot0 + 1, -1).astype(np.int32)
     return FramePlan(action=states.action, keyframe=states.keyframe, weight=states.weight,
-                     blended=blended, slot0=slot0, slot1=np.where(blended, slot0 + 1, -1).astype(np.int32),
-                     bake_keys=none, bake_slots=none, evicted_keys=none, resident_keys=none, stats=stats)
+                     blended=blended, slot0=slot0, slot1=slot1, bake_keys=none, bake_slots=none,
+                     evicted_keys=none, resident_keys=none, stats=stats)
 
 
 @dataclass
@@ -86,8 +88,9 @@ class CrowdRenderer:
         self.library = library
         self.capacity = int(capacity)
         # Refuse impossible sizes before any GPU work (LimitError quotes both numbers).
-        self.cache_layout = cache_layout(character.vertex_count, self.capacity, backend.max_texture_size)
-        self.animation_layout = layout_of(library).check(backend.max_texture_size, backend.max_texture_layers)
+        limit, layers = backend.max_texture_size, backend.max_texture_layers
+        self.cache_layout = cache_layout(character.vertex_count, self.capacity, limit)
+        self.animation_layout = layout_of(library).check(limit, layers)
         self._programs: dict = {}
         self._resources: dict = {}  # name -> backend handle
         self._shapes: dict = {}  # name -> data shape of the per-frame textures
@@ -109,9 +112,12 @@ class CrowdRenderer:
         return self._resources[name]
 
     def _anim(self):
-        return self._resource("anim", lambda: self.backend.texture(
-            animation_texture(self.library, self.backend.max_texture_size, self.backend.max_texture_layers),
-            "RGBA32F", layered=True))
+        def create():
+            backend = self.backend
+            texels = animation_texture(self.library, backend.max_texture_size,
+                                       backend.max_texture_layers)
+            return backend.texture(texels, "RGBA32F", layered=True)
+        return self._resource("anim", create)
 
     def _mesh(self):
         c = self.character
@@ -156,7 +162,7 @@ class CrowdRenderer:
 
     def free(self):
         """Release every GPU resource; the renderer can draw again afterwards (it re-creates)."""
-        for handle in self._resources.values():
+        for handle in reversed(list(self._resources.values())):  # framebuffers before textures
             self.backend.free(handle)
         for program in self._programs.values():
             self.backend.free(program)
@@ -189,10 +195,12 @@ class CrowdRenderer:
         lo, hi = self.character.bounds()
         xy = crowd.transforms[:, :2, 3]
         centre = (xy.min(axis=0) + xy.max(axis=0)) / 2.0
-        radius = float(np.linalg.norm(xy.max(axis=0) - xy.min(axis=0))) / 2.0 + 4.0 * float(hi[2] - lo[2])
-        z = float(lo[2]) - 0.002 * float(hi[2] - lo[2])
+        height = float(hi[2] - lo[2])
+        radius = float(np.linalg.norm(xy.max(axis=0) - xy.min(axis=0))) / 2.0 + 4.0 * height
+        z = float(lo[2]) - 0.002 * height
         # Large enough to reach the bottom of a low camera's view; it fades out by 2.5 radii.
-        corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float32) * 3.0 * radius + centre
+        square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float32)
+        corners = square * 3.0 * radius + centre
         positions = np.concatenate([corners, np.full((4, 1), z, dtype=np.float32)], axis=1)
         self._resources["ground"] = self.backend.mesh(
             {"a_position": positions}, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32))
@@ -217,16 +225,17 @@ class CrowdRenderer:
         rows = _rows(max(len(keys), self.capacity, table.key_count), BAKE_TEXELS)
         bakes = self._upload("bakes", _row_texture(data, rows))
         self._issue(self._program("bake"), self._mesh(), "POINTS", len(keys), target,
-                          textures={"u_anim": self._anim(), "u_bakes": bakes},
-                          uniforms={"u_vertex_count": self.character.vertex_count,
-                                    "u_target_width": layout.width, "u_target_height": layout.height,
-                                    "u_instance_offset": 0},
-                          depth=False)
+                    textures={"u_anim": self._anim(), "u_bakes": bakes},
+                    uniforms={"u_vertex_count": self.character.vertex_count,
+                              "u_target_width": layout.width, "u_target_height": layout.height,
+                              "u_instance_offset": 0},
+                    depth=False)
 
     def _baked_cache(self):
         """The 'baked' reference: every key of every action baked once into its own slot."""
         table = self.library.table
-        layout = cache_layout(self.character.vertex_count, table.key_count, self.backend.max_texture_size)
+        layout = cache_layout(self.character.vertex_count, table.key_count,
+                              self.backend.max_texture_size)
         if not self._baked_all:
             keys = np.arange(table.key_count, dtype=np.int32)
             self._bake(keys, keys, "baked", layout)
@@ -240,9 +249,13 @@ class CrowdRenderer:
         if mode not in MODES:
             raise SpecError(f"mode: unknown '{mode}', choose one of {', '.join(MODES)}")
         if colour_mode not in COLOUR_MODES:
-            raise SpecError(f"colour mode: unknown '{colour_mode}', choose one of {', '.join(COLOUR_MODES)}")
+            raise SpecError(f"colour mode: unknown '{colour_mode}', "
+                            f"choose one of {', '.join(COLOUR_MODES)}")
         if len(plan.action) != len(crowd):
             raise SpecError(f"plan: {len(plan.action)} agents, the crowd has {len(crowd)}")
+        if mode == "cache" and len(plan.bake_slots) and int(plan.bake_slots.max()) >= self.capacity:
+            raise SpecError(f"plan: slot {int(plan.bake_slots.max())} is outside the renderer's "
+                            f"cache of {self.capacity} slots (planner and renderer sizes differ)")
         # Thread CPU time as well as wall time: on a software driver the GPU's own threads share
         # the CPU cores, so wall time outside the draw calls would count their work too.
         start, start_cpu = time.perf_counter(), time.thread_time()
@@ -273,7 +286,8 @@ class CrowdRenderer:
         else:
             data[:, 1, 0] = plan.slot0[order]
             data[:, 1, 1] = plan.slot1[order]
-        instances = self._upload("instances", _row_texture(data, _rows(max(len(order), 1), INSTANCE_TEXELS)))
+        rows = _rows(max(len(order), 1), INSTANCE_TEXELS)
+        instances = self._upload("instances", _row_texture(data, rows))
 
         cache = None
         if mode == "cache":
@@ -297,12 +311,13 @@ class CrowdRenderer:
         textures = {"u_agents": agents, "u_instances": instances}
         if mode == "static":
             self._issue(self._program("static"), mesh, "TRIS", len(order), target, textures,
-                         dict(uniforms, u_instance_offset=0))
+                        dict(uniforms, u_instance_offset=0))
         else:
             self._issue(self._program("blend"), mesh, "TRIS", n_blend, target,
-                         dict(textures, u_cache=cache), dict(uniforms, u_instance_offset=0))
+                        dict(textures, u_cache=cache), dict(uniforms, u_instance_offset=0))
             self._issue(self._program("skin"), mesh, "TRIS", len(order) - n_blend, target,
-                         dict(textures, u_anim=self._anim()), dict(uniforms, u_instance_offset=n_blend))
+                        dict(textures, u_anim=self._anim()),
+                        dict(uniforms, u_instance_offset=n_blend))
         cpu_ms = (time.perf_counter() - start) * 1e3
         prepare_ms = (time.thread_time() - start_cpu - self._issue_cpu_s) * 1e3
         gpu_ms = None

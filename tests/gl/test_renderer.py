@@ -130,6 +130,14 @@ def test_cache_bytes_and_limits(backend, synthetic):
         cache_layout(16, 17, 16)
     with pytest.raises(SpecError):
         CrowdRenderer(backend, character, library, -1)
+    # A plan made for a bigger cache than the renderer's is refused, not drawn out of bounds.
+    crowd = scatter(library.table, 8, seed=0)
+    plan = Planner(library.table, 6).plan(crowd.states_at(library.table, 0.0))
+    renderer = CrowdRenderer(backend, character, library, 2)
+    renderer.target(16, 16)
+    with pytest.raises(SpecError, match="outside the renderer's cache of 2 slots"):
+        renderer.draw(plan, crowd, frame_crowd(crowd.transforms, character.bounds(), 1.0))
+    renderer.free()
 
 
 def test_free_releases_and_draws_again(backend, synthetic):

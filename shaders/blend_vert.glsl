@@ -3,8 +3,9 @@ void main()
 {
   Instance instance = current_instance();
   int width = textureSize(u_cache, 0).x;
-  uvec4 entry0 = texelFetch(u_cache, row_texel(instance.slot0 * u_vertex_count + gl_VertexID, width), 0);
-  uvec4 entry1 = texelFetch(u_cache, row_texel(instance.slot1 * u_vertex_count + gl_VertexID, width), 0);
+  int first0 = instance.slot0 * u_vertex_count, first1 = instance.slot1 * u_vertex_count;
+  uvec4 entry0 = texelFetch(u_cache, row_texel(first0 + gl_VertexID, width), 0);
+  uvec4 entry1 = texelFetch(u_cache, row_texel(first1 + gl_VertexID, width), 0);
   vec3 position = mix(uintBitsToFloat(entry0.xyz), uintBitsToFloat(entry1.xyz), instance.weight);
   vec3 normal = normalize(mix(unpack_normal(entry0.w), unpack_normal(entry1.w), instance.weight));
   vec3 world_position, world_normal;

@@ -1,4 +1,5 @@
-"""The renderer: shader assembly, one resource description for both backends, the GPU resource owner."""
+"""The renderer: shader assembly, one resource description for both backends, the GPU resource
+owner, and the factory that picks a backend by name."""
 
 BACKENDS = ("moderngl", "blender")
 

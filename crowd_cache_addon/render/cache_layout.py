@@ -41,7 +41,8 @@ class CacheLayout:
 
     def texel(self, slot, vertex):
         """(x, y) of the entry of `vertex` in `slot` (numpy broadcasting)."""
-        index = np.asarray(slot, dtype=np.int64) * self.vertex_count + np.asarray(vertex, dtype=np.int64)
+        index = (np.asarray(slot, dtype=np.int64) * self.vertex_count
+                 + np.asarray(vertex, dtype=np.int64))
         return index % self.width, index // self.width
 
     def slot_entries(self, texels: np.ndarray, slot: int) -> np.ndarray:

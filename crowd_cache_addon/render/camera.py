@@ -72,7 +72,9 @@ def frame_crowd(transforms: np.ndarray, character_bounds, aspect: float, view: s
     elevation, azimuth = np.radians(elevation), np.radians(azimuth)
     lo, hi = (np.asarray(b, dtype=np.float64) for b in character_bounds)
     reach = float(np.linalg.norm(hi[:2] - lo[:2])) / 2.0  # an agent's reach from its position
-    positions = np.asarray(transforms, dtype=np.float64)[:, :, 3] if len(transforms) else np.zeros((1, 3))
+    positions = np.asarray(transforms, dtype=np.float64)[:, :, 3]
+    if not len(positions):
+        positions = np.zeros((1, 3))
     box_lo = positions.min(axis=0) + [-reach, -reach, lo[2]]
     box_hi = positions.max(axis=0) + [reach, reach, hi[2]]
     centre = (box_lo + box_hi) / 2.0
@@ -88,7 +90,8 @@ def frame_crowd(transforms: np.ndarray, character_bounds, aspect: float, view: s
         p = corners - target
         right, up, depth = p @ basis[0], p @ basis[1], p @ forward
         # The nearest distance at which every corner is inside the frustum...
-        distance = margin * float(np.max(np.maximum(np.abs(right) / tan_x, np.abs(up) / tan_y) - depth))
+        fit = np.maximum(np.abs(right) / tan_x, np.abs(up) / tan_y) - depth
+        distance = margin * float(fit.max())
         # ...then move sideways by the off-centre part of the box's projection.
         z = distance + depth
         x, y = right / (z * tan_x), up / (z * tan_y)

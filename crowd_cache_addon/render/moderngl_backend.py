@@ -75,7 +75,8 @@ class ModernGLBackend(Backend):
                 ctx = moderngl.create_standalone_context(backend="egl", require=430)
             except Exception as error:  # the driver's own words, on one line
                 message = " ".join(str(error).split())
-                raise GPUUnavailableError(f"moderngl: no OpenGL 4.3 context through EGL ({message})") from None
+                raise GPUUnavailableError(
+                    f"moderngl: no OpenGL 4.3 context through EGL ({message})") from None
             self._owns_context = True
         else:
             self._owns_context = False
@@ -92,7 +93,8 @@ class ModernGLBackend(Backend):
         data = np.ascontiguousarray(data, dtype=dtype)
         if layered:
             layers, height, width = data.shape[:3]
-            texture = self.ctx.texture_array((width, height, layers), 4, data.tobytes(), dtype=components)
+            texture = self.ctx.texture_array((width, height, layers), 4, data.tobytes(),
+                                             dtype=components)
         else:
             height, width = data.shape[:2]
             texture = self.ctx.texture((width, height), 4, data.tobytes(), dtype=components)
@@ -101,7 +103,8 @@ class ModernGLBackend(Backend):
         return texture
 
     def update_texture(self, texture, data):
-        texture.write(np.ascontiguousarray(data, dtype=np.uint32 if texture.dtype == "u4" else np.float32))
+        dtype = np.uint32 if texture.dtype == "u4" else np.float32
+        texture.write(np.ascontiguousarray(data, dtype=dtype))
         return texture
 
     def mesh(self, attributes, triangles):
@@ -126,7 +129,7 @@ class ModernGLBackend(Backend):
         self.ctx.viewport = (0, 0, *framebuffer.size)
         mgl = self._mgl
         self.ctx.disable(mgl.CULL_FACE | mgl.BLEND)
-        self.ctx.enable_only(mgl.DEPTH_TEST | mgl.PROGRAM_POINT_SIZE if depth else mgl.PROGRAM_POINT_SIZE)
+        self.ctx.enable_only(mgl.PROGRAM_POINT_SIZE | (mgl.DEPTH_TEST if depth else mgl.NOTHING))
         for binding, (name, _kind) in enumerate(program.spec.samplers):
             textures[name].use(location=binding)  # the GLSL declares layout(binding = position)
         gl = program.gl

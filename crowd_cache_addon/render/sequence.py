@@ -36,7 +36,8 @@ def crowd_for(character, library, agents: int, seed: int = 0):
     time offsets, headings and speeds from `seed`."""
     lo, hi = character.bounds()
     footprint = max(float(hi[0] - lo[0]), float(hi[1] - lo[1]), 0.45 * float(hi[2] - lo[2]))
-    return scatter(library.table, agents, seed=seed, spacing=1.3 * footprint, speed_range=(0.8, 1.25))
+    return scatter(library.table, agents, seed=seed, spacing=1.3 * footprint,
+                   speed_range=(0.8, 1.25))
 
 
 def check_options(agents, frames, cache_size, policy, planner, mode, resolution, view, colour, fps):
@@ -60,7 +61,7 @@ def check_options(agents, frames, cache_size, policy, planner, mode, resolution,
         raise SpecError(f"--fps: must be a positive number, got {fps}")
 
 
-def _plans(character, library, crowd, frame_numbers, cache_size, policy, planner, mode, fps, layout):
+def _plans(library, crowd, frame_numbers, cache_size, policy, planner, mode, fps, layout):
     """Yield (frame, plan, planning ms) in order; OPT plans the whole range up front."""
     table = library.table
     if mode != "cache":
@@ -89,10 +90,12 @@ def render_sequence(character, library, backend, out, agents=1024, frames=(1, 48
                     source="") -> dict:
     """Render frames START..END inclusive into out/frame_NNNN.png and write the stats JSON."""
     check_options(agents, frames, cache_size, policy, planner, mode, resolution, view, colour, fps)
-    renderer = CrowdRenderer(backend, character, library, cache_size, ground=True)  # refuses impossible caches
+    # Refuses impossible caches before anything is written.
+    renderer = CrowdRenderer(backend, character, library, cache_size, ground=True)
     width, height = resolution
     if max(width, height) > backend.max_texture_size:
-        raise SpecError(f"--resolution: {width}x{height} exceeds the GPU limit of {backend.max_texture_size}")
+        raise SpecError(f"--resolution: {width}x{height} exceeds the GPU limit of "
+                        f"{backend.max_texture_size}")
     crowd = crowd_for(character, library, agents, seed)
     camera = frame_crowd(crowd.transforms, character.bounds(), width / height, view)
     frame_numbers = list(range(frames[0], frames[1] + 1))
@@ -100,8 +103,9 @@ def render_sequence(character, library, backend, out, agents=1024, frames=(1, 48
     os.makedirs(out, exist_ok=True)
     records = []
     try:
-        for i, (frame, plan, plan_ms) in enumerate(_plans(
-                character, library, crowd, frame_numbers, cache_size, policy, planner, mode, fps, layout)):
+        plans = _plans(library, crowd, frame_numbers, cache_size, policy, planner, mode, fps,
+                       layout)
+        for i, (frame, plan, plan_ms) in enumerate(plans):
             image, timing = renderer.render(plan, crowd, camera, resolution, mode, colour)
             write_png(os.path.join(out, f"frame_{frame:04d}.png"), image[..., :3])
             records.append({"frame": frame, **plan.stats.as_dict(), "hits": plan.stats.hits,
@@ -111,7 +115,8 @@ def render_sequence(character, library, backend, out, agents=1024, frames=(1, 48
             if progress is not None:
                 progress.write(f"\rframe {frame} ({i + 1}/{len(frame_numbers)}): "
                                f"{plan.stats.cache_updates} baked, {plan.stats.blended} blended, "
-                               f"{plan.stats.skinned} skinned, cpu {plan_ms + timing.prepare_ms:.2f} ms   ")
+                               f"{plan.stats.skinned} skinned, "
+                               f"cpu {plan_ms + timing.prepare_ms:.2f} ms   ")
                 progress.flush()
     finally:
         renderer.free()
@@ -122,9 +127,10 @@ def render_sequence(character, library, backend, out, agents=1024, frames=(1, 48
                                        "triangles": int(len(character.triangles)),
                                        "bones": character.bone_count},
         "agents": agents, "frames": list(frames), "fps": fps, "seed": seed, "mode": mode,
-        "policy": policy, "planner": planner, "resolution": [width, height], "backend": backend.name,
-        "cache": {"size": cache_size, "bytes_per_slot": layout.bytes_per_slot, "bytes": layout.nbytes,
-                  "texture_bytes": layout.texture_bytes},
+        "policy": policy, "planner": planner, "resolution": [width, height],
+        "backend": backend.name,
+        "cache": {"size": cache_size, "bytes_per_slot": layout.bytes_per_slot,
+                  "bytes": layout.nbytes, "texture_bytes": layout.texture_bytes},
         "summary": summarise(records), "per_frame": records,
     }
     path = stats_path or os.path.join(out, "stats.json")

@@ -15,7 +15,8 @@ from .interface import DEFINES, Program
 GLSL_VERSION = "#version 430 core"
 GLSL_TYPES = {"INT": "int", "FLOAT": "float", "VEC3": "vec3", "VEC4": "vec4", "MAT4": "mat4",
               "UVEC4": "uvec4"}
-SAMPLER_TYPES = {"FLOAT_2D": "sampler2D", "FLOAT_2D_ARRAY": "sampler2DArray", "UINT_2D": "usampler2D"}
+SAMPLER_TYPES = {"FLOAT_2D": "sampler2D", "FLOAT_2D_ARRAY": "sampler2DArray",
+                 "UINT_2D": "usampler2D"}
 
 
 @functools.lru_cache(maxsize=None)
@@ -37,8 +38,8 @@ def _declarations(program: Program, stage: str) -> list[str]:
     lines += [f"layout(binding = {binding}) uniform highp {SAMPLER_TYPES[kind]} {name};"
               for binding, (name, kind) in enumerate(program.samplers)]
     direction = "out" if stage == "vertex" else "in"
-    lines += [f"{'flat ' if v.interpolation == 'flat' else ''}{direction} {GLSL_TYPES[v.type]} {v.name};"
-              for v in program.varyings]
+    lines += [f"{'flat ' if v.interpolation == 'flat' else ''}{direction} "
+              f"{GLSL_TYPES[v.type]} {v.name};" for v in program.varyings]
     if stage == "vertex":
         lines += [f"layout(location = {i}) in {GLSL_TYPES[kind]} {name};"
                   for i, (name, kind) in enumerate(program.inputs)]

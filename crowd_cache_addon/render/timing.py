@@ -92,8 +92,8 @@ def main(argv=None):
     character, library = api.load_character(args.source)
     backend = ModernGLBackend()
     try:
-        results = {name: time_modes(character, library, backend, args.agents, frames=args.frames, **options)
-                   for name, options in CONFIGURATIONS.items()}
+        results = {name: time_modes(character, library, backend, args.agents, frames=args.frames,
+                                    **options) for name, options in CONFIGURATIONS.items()}
         results["renderer"] = backend.ctx.info["GL_RENDERER"]
     finally:
         backend.close()

@@ -30,7 +30,8 @@ def picture(path):
 
 def test_frames_and_stats(tmp_path):
     render(tmp_path, "--frames", "3:6")
-    assert sorted(os.listdir(tmp_path)) == [f"frame_{n:04d}.png" for n in range(3, 7)] + ["stats.json"]
+    frames = [f"frame_{n:04d}.png" for n in range(3, 7)]
+    assert sorted(os.listdir(tmp_path)) == frames + ["stats.json"]
     assert picture(tmp_path / "frame_0003.png").shape == (64, 96, 3)
     stats = json.loads((tmp_path / "stats.json").read_text())
     frames = stats["per_frame"]
@@ -40,7 +41,8 @@ def test_frames_and_stats(tmp_path):
     for f in frames:
         assert f["blended"] + f["skinned"] == 36
         assert f["skin_ops"] == f["cache_updates"] + f["skinned"]
-        assert f["resident"] <= 8 and f["bytes_resident"] == f["resident"] * stats["cache"]["bytes_per_slot"]
+        assert f["resident"] <= 8
+        assert f["bytes_resident"] == f["resident"] * stats["cache"]["bytes_per_slot"]
         assert f["cpu_ms"] > 0
         assert f["gpu_ms"] is None or f["gpu_ms"] >= 0
     assert frames[0]["cache_updates"] == 8  # a cold cache fills up on the first frame
@@ -55,8 +57,8 @@ def test_frames_and_stats(tmp_path):
     planner = Planner(library.table, 8)
     for f in frames:
         expected = planner.plan(crowd.states_at(library.table, f["frame"] / 24.0)).stats
-        assert (f["cache_updates"], f["blended"], f["hits"]) == (expected.cache_updates, expected.blended,
-                                                                expected.hits)
+        assert (f["cache_updates"], f["blended"], f["hits"]) == (
+            expected.cache_updates, expected.blended, expected.hits)
 
 
 def test_two_chunks_give_the_same_pictures_as_one_pass(tmp_path):
@@ -96,9 +98,9 @@ def test_no_gpu_is_one_line_and_writes_nothing(tmp_path):
     # An EGL vendor list that names no driver: there is no OpenGL to be had.
     env = dict(os.environ, __EGL_VENDOR_LIBRARY_FILENAMES=str(tmp_path / "no-such-vendor.json"))
     out = tmp_path / "out"
-    result = subprocess.run([sys.executable, "-m", "crowd_cache_addon", "render", "demo", "--agents", "4",
-                             "--resolution", "32x32", "--out", str(out)], cwd=ROOT, env=env,
-                            capture_output=True, text=True, timeout=120)
+    command = [sys.executable, "-m", "crowd_cache_addon", "render", "demo", "--agents", "4",
+               "--resolution", "32x32", "--out", str(out)]
+    result = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
     lines = [line for line in result.stderr.splitlines() if line.startswith("error")]
     assert result.returncode == 2 and len(lines) == 1 and "EGL" in lines[0], result.stderr
     assert "Traceback" not in result.stderr
@@ -110,5 +112,6 @@ def test_blender_and_moderngl_backends_give_the_same_pictures(tmp_path):
     render(tmp_path / "moderngl", "--frames", "2:3", "--backend", "moderngl")
     render(tmp_path / "blender", "--frames", "2:3", "--backend", "blender")
     for n in (2, 3):
-        a, b = picture(tmp_path / "moderngl" / f"frame_{n:04d}.png"), picture(tmp_path / "blender" / f"frame_{n:04d}.png")
+        name = f"frame_{n:04d}.png"
+        a, b = picture(tmp_path / "moderngl" / name), picture(tmp_path / "blender" / name)
         assert (np.abs(a - b).max(axis=2) > 2).mean() <= 0.001

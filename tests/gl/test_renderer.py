@@ -19,6 +19,10 @@ from crowd_cache_addon.render.renderer import CrowdRenderer, reference_plan
 SIZE = (128, 96)
 
 
+def render_mode(renderer, library, states, crowd, camera, size, mode, colour="plain"):
+    return renderer.render(reference_plan(library, states, mode), crowd, camera, size, mode, colour)
+
+
 def differing_fraction(a, b, threshold=2):
     return float((np.abs(a.astype(int) - b.astype(int)).max(axis=2) > threshold).mean())
 
@@ -58,7 +62,8 @@ def check_cache_against_reference(backend, character, library):
     for key, slot in zip(plan.bake_keys, plan.bake_slots):
         entries = renderer.cache_layout.slot_entries(texels, slot)
         positions, normals = decode_entries(entries)
-        ref_p, ref_n = skin_keyframe(character, library, table.key_action[key], table.key_keyframe[key])
+        ref_p, ref_n = skin_keyframe(character, library, table.key_action[key],
+                                     table.key_keyframe[key])
         worst_position = max(worst_position, float(np.abs(positions - ref_p).max()))
         worst_normal = max(worst_normal, float(np.abs(normals - ref_n).max()))
         # The GPU packs normals with the same bits as the numpy twin (one step of rounding apart).
@@ -74,7 +79,8 @@ def test_baked_cache_equals_cpu_reference(backend, synthetic):
     check_cache_against_reference(backend, *synthetic)
 
 
-@pytest.mark.parametrize("name", ["demo", "RiggedSimple", "RiggedFigure", "CesiumMan", "RobotExpressive"])
+@pytest.mark.parametrize("name", ["demo", "RiggedSimple", "RiggedFigure", "CesiumMan",
+                                  "RobotExpressive"])
 def test_baked_cache_equals_cpu_reference_on_real_characters(backend, name):
     from crowd_cache_addon import api  # bpy only to read the file; no Blender GPU use here
 
@@ -95,13 +101,13 @@ def test_cache_skin_and_baked_give_the_same_picture(backend, synthetic):
         plan = planner.plan(states)
         blended += plan.stats.blended
         cached, _ = renderer.render(plan, crowd, camera, SIZE, "cache")
-        skinned, _ = renderer.render(reference_plan(library, states, "skin"), crowd, camera, SIZE, "skin")
-        baked, _ = renderer.render(reference_plan(library, states, "baked"), crowd, camera, SIZE, "baked")
+        skinned, _ = render_mode(renderer, library, states, crowd, camera, SIZE, "skin")
+        baked, _ = render_mode(renderer, library, states, crowd, camera, SIZE, "baked")
         assert differing_fraction(cached, skinned) <= 0.001
         assert differing_fraction(baked, skinned) <= 0.001
     assert 0 < blended < 4 * len(crowd)  # both draws took part
     # The rest pose is a different picture: the comparison above can fail.
-    static, _ = renderer.render(reference_plan(library, states, "static"), crowd, camera, SIZE, "static")
+    static, _ = render_mode(renderer, library, states, crowd, camera, SIZE, "static")
     assert differing_fraction(static, skinned) > 0.01
     assert (skinned[..., :3] != skinned[0, 0, :3]).any(axis=2).mean() > 0.05  # agents are in view
     renderer.free()
@@ -114,8 +120,8 @@ def test_colour_by_state_tells_blended_from_skinned(backend, synthetic):
     states = crowd.states_at(table, 0.0)
     renderer = CrowdRenderer(backend, character, library, table.key_count)
     camera = frame_crowd(crowd.transforms, character.bounds(), 1.0)
-    baked, _ = renderer.render(reference_plan(library, states, "baked"), crowd, camera, (64, 64), "baked", "state")
-    skinned, _ = renderer.render(reference_plan(library, states, "skin"), crowd, camera, (64, 64), "skin", "state")
+    baked, _ = render_mode(renderer, library, states, crowd, camera, (64, 64), "baked", "state")
+    skinned, _ = render_mode(renderer, library, states, crowd, camera, (64, 64), "skin", "state")
     assert differing_fraction(baked, skinned, 20) > 0.05
     renderer.free()
 

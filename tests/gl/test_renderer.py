@@ -159,3 +159,49 @@ def test_free_releases_and_draws_again(backend, synthetic):
     again, _ = renderer.render(plan, crowd, camera, (48, 48), "skin")
     assert np.array_equal(first, again)
     renderer.free()
+
+
+class CountingBackend:
+    """The real backend, counting what the renderer asks it to create and upload."""
+
+    CREATES = ("program", "texture", "mesh", "target", "texture_target")
+
+    def __init__(self, backend):
+        self._backend = backend
+        self.calls = dict.fromkeys(self.CREATES + ("update_texture", "free"), 0)
+
+    def __getattr__(self, name):
+        attribute = getattr(self._backend, name)
+        if name not in self.calls:
+            return attribute
+
+        def counted(*args, **kwargs):
+            if not (name == "free" and args[0] is None):  # freeing nothing frees nothing
+                self.calls[name] += 1
+            return attribute(*args, **kwargs)
+        return counted
+
+
+def test_frames_after_the_first_create_nothing(backend, synthetic):
+    character, library = synthetic
+    table = library.table
+    counting = CountingBackend(backend)
+    renderer = CrowdRenderer(counting, character, library, 5, ground=True)
+    planner = Planner(table, 5)
+    crowd = scatter(table, 30, seed=4)
+    camera = frame_crowd(crowd.transforms, character.bounds(), 1.0)
+    renderer.render(planner.plan(crowd.states_at(table, 0.0)), crowd, camera, (32, 32))
+    created = {name: counting.calls[name] for name in counting.CREATES}
+    uploads = counting.calls["update_texture"]
+    baked = 0
+    for frame in range(1, 6):
+        plan = planner.plan(crowd.states_at(table, frame / 12))
+        baked += len(plan.bake_keys)
+        renderer.render(plan, crowd, camera, (32, 32))
+    assert baked > 0  # later frames did bake into the existing cache
+    assert {name: counting.calls[name] for name in counting.CREATES} == created
+    assert counting.calls["free"] == 0
+    # Per frame: the instance list, plus the bake list on frames that bake.
+    assert 5 <= counting.calls["update_texture"] - uploads <= 10
+    renderer.free()
+    assert counting.calls["free"] == sum(created.values())

@@ -22,6 +22,7 @@ import mathutils
 import numpy as np
 
 from ..core.errors import CrowdCacheError
+from ..core.texture import DEFAULT_MAX_LAYERS, DEFAULT_MAX_SIZE
 from .backend import Backend
 from .headless_gpu import ensure_gpu
 from .interface import DEFINES, PROGRAMS, Program, Varying
@@ -163,8 +164,9 @@ class BlenderBackend(Backend):
 
     def __init__(self):
         ensure_gpu()
-        self.max_texture_size = int(gpu.capabilities.max_texture_size_get())
-        self.max_texture_layers = int(gpu.capabilities.max_texture_layers_get())
+        self.max_texture_size = _limit(gpu.capabilities.max_texture_size_get(), DEFAULT_MAX_SIZE)
+        self.max_texture_layers = _limit(gpu.capabilities.max_texture_layers_get(),
+                                         DEFAULT_MAX_LAYERS)
         self._readback = None
         self._point_batches = {}  # texel count -> POINTS batch for the read-back copy
         self._last_target = None  # finish() reads a pixel of it
@@ -300,6 +302,13 @@ class BlenderBackend(Backend):
     def close(self):
         self._readback = None
         self._point_batches.clear()
+
+
+def _limit(reported, fallback: int) -> int:
+    """A GPU limit as reported; some drivers report 0 or a negative number (Metal has), which
+    means unknown: then the limit every desktop GPU meets."""
+    reported = int(reported)
+    return reported if reported > 0 else fallback
 
 
 def _buffer_array(buffer, shape) -> np.ndarray:

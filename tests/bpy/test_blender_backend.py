@@ -124,6 +124,23 @@ if __name__ != "__main__":
             assert differing_share(moderngl[mode], blender_pictures[mode]) <= MOST_DIFFERING, mode
 
 
+    @pytest.mark.parametrize("reported, expected", [(256, 256), (0, 16384), (-2147483648, 16384)])
+    def test_gpu_limits_as_reported_or_the_safe_default(monkeypatch, reported, expected):
+        import bpy  # noqa: F401  (makes the gpu module importable)
+        import gpu
+
+        from crowd_cache_addon.core.errors import LimitError
+
+        monkeypatch.setattr(gpu.capabilities, "max_texture_size_get", lambda: reported)
+        monkeypatch.setattr(gpu.capabilities, "max_texture_layers_get", lambda: min(reported, 0))
+        limited = make_backend("blender")
+        assert (limited.max_texture_size, limited.max_texture_layers) == (expected, 2048)
+        if reported == 256:  # 64 demo meshes need more rows than 256: refused before any GPU work
+            character, library = api.load_character("demo")
+            with pytest.raises(LimitError, match=r"\b256\b"):
+                CrowdRenderer(limited, character, library, 64)
+
+
 if __name__ == "__main__":  # the other backend's pictures, in a process of their own
     backend_name, out_path = sys.argv[1], sys.argv[2]
     backend = make_backend(backend_name)

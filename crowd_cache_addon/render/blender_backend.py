@@ -293,11 +293,13 @@ class BlenderBackend(Backend):
         return (time.perf_counter() - self._timer_start) * 1e3
 
     def free(self, resource):
-        if isinstance(resource, _Target):
+        # GPU objects are released when their last Python reference goes, so dropping ours is all.
+        if resource is self._last_target:
+            self._last_target = None
+        if isinstance(resource, (_Target, _TextureTarget)):
             resource.framebuffer = resource.colour = resource.depth = None
         elif isinstance(resource, _Mesh):
             resource.batches = resource.vertices = resource.indices = None
-        # GPU objects are released when their last Python reference goes, so dropping ours is all.
 
     def close(self):
         self._readback = None

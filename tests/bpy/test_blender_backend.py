@@ -111,6 +111,9 @@ if __name__ != "__main__":
         assert coverage(pictures["skin"]) > 0.02, "the crowd should fill part of the picture"
         assert differing_share(pictures["cache"], pictures["skin"]) <= MOST_DIFFERING
 
+    def test_waiting_for_the_gpu_after_everything_was_freed(backend, blender_pictures):
+        backend.finish()  # the renderer that drew the pictures has freed its targets
+
     def test_blender_and_moderngl_backends_draw_the_same_picture(blender_pictures):
         with tempfile.TemporaryDirectory(prefix="crowd-cache-moderngl-") as folder:
             out = pathlib.Path(folder) / "pictures.npz"

@@ -22,9 +22,9 @@ import numpy as np
 
 from ..core.crowd import scatter
 from ..core.errors import SpecError
-from ..core.planner import Planner, plan_timeline
+from ..core.planner import PLANNERS, Planner, plan_timeline
 from ..core.policies import POLICIES
-from ..core.planner import PLANNERS
+from .cache_layout import cache_layout
 from .camera import VIEWS, frame_crowd
 from .interface import COLOUR_MODES
 from .png import write_png
@@ -100,6 +100,9 @@ def render_sequence(character, library, backend, out, agents=1024, frames=(1, 48
     camera = frame_crowd(crowd.transforms, character.bounds(), width / height, view)
     frame_numbers = list(range(frames[0], frames[1] + 1))
     layout = renderer.cache_layout
+    if mode == "baked":  # that mode holds every key in a cache of its own
+        layout = cache_layout(character.vertex_count, library.table.key_count,
+                              backend.max_texture_size)
     os.makedirs(out, exist_ok=True)
     records = []
     try:
@@ -129,7 +132,7 @@ def render_sequence(character, library, backend, out, agents=1024, frames=(1, 48
         "agents": agents, "frames": list(frames), "fps": fps, "seed": seed, "mode": mode,
         "policy": policy, "planner": planner, "resolution": [width, height],
         "backend": backend.name,
-        "cache": {"size": cache_size, "bytes_per_slot": layout.bytes_per_slot,
+        "cache": {"size": layout.capacity, "bytes_per_slot": layout.bytes_per_slot,
                   "bytes": layout.nbytes, "texture_bytes": layout.texture_bytes},
         "summary": summarise(records), "per_frame": records,
     }

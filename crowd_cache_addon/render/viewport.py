@@ -6,7 +6,8 @@ it found it. It never raises: a draw callback that raises is printed by Blender 
 so problems come back as a one-line reason for the panel instead.
 
 A plan is shared by every redraw and viewport of a scene frame: its keys are baked on the first
-draw of that plan only, later draws of the same plan blend from the cache as it stands.
+draw of that plan only, later draws of the same plan blend from the cache as it stands (so after
+renderer.free(), which empties the cache, draw a new plan).
 """
 
 from __future__ import annotations

@@ -127,6 +127,7 @@ def draw_crowds(context, camera=None) -> int:
     except Exception as error:  # no scene (file loading): nothing to draw
         state.record_callback_error(f"{type(error).__name__}: {error}")
         return 0
+    state.forget_others(scene, crowds)
     for crowd in crowds:
         if not crowd.enabled:
             continue

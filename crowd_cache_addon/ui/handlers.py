@@ -1,10 +1,11 @@
 """App handlers and the rebuild timer: keep the runtime memory in step with the open file.
 
-File load and undo replace every Blender datablock, so: load_pre frees GPU data, load_post and
-undo/redo mark every crowd dirty; a point object's geometry change re-plans its crowd. The draw callback never extracts (extraction evaluates the
-scene at other frames, which a draw callback must not do); it asks for a rebuild, and a timer does
-it on the main thread between redraws. All handlers are @persistent so a file load keeps them, and
-they only touch the add-on's own memory.
+File load and undo replace every Blender datablock, so load_pre frees GPU data and forgets every
+crowd's derived data, and undo/redo mark every crowd dirty; a change to a point object's geometry
+re-plans its crowd. The draw callback never extracts (extraction evaluates the scene at other
+frames, which a draw callback must not do): it asks for a rebuild, and a timer does it on the main
+thread between redraws. All handlers are @persistent so a file load keeps them, and they only
+touch the add-on's own memory.
 """
 
 import bpy
@@ -18,13 +19,12 @@ REBUILD_DELAY_S = 0.1  # debounce: a burst of edits costs one rebuild
 
 @persistent
 def crowd_cache_load_pre(*_args):
-    state.free_gpu()
+    state.forget_all()
 
 
 @persistent
 def crowd_cache_load_post(*_args):
-    state.free_gpu()
-    state.mark_dirty()
+    state.forget_all()  # also after loads that skip load_pre (none known; it costs nothing)
     schedule_rebuild()
 
 

@@ -58,6 +58,13 @@ def all_runtimes():
     return list(_runtimes.values())
 
 
+def forget_others(scene, crowds):
+    """Drop the runtimes of `scene` whose crowd is gone (removed, or undone), GPU data first."""
+    live = {crowd_key(scene, crowd) for crowd in crowds}
+    for key in [k for k in _runtimes if k[0] == scene.name and k not in live]:
+        _runtimes.pop(key).free_gpu()
+
+
 def free_gpu():
     for rt in _runtimes.values():
         rt.free_gpu()
@@ -76,11 +83,16 @@ def record_callback_error(message: str):
     last_callback_error = message
 
 
-def reset():
-    """Forget everything (unregister): GPU data first, then the rest."""
-    global last_callback_error
+def forget_all():
+    """A new file is coming: nothing derived from the old one is of use (GPU data first)."""
     free_gpu()
     _runtimes.clear()
+
+
+def reset():
+    """Forget everything (unregister), counters included."""
+    global last_callback_error
+    forget_all()
     for name in counters:
         counters[name] = 0
     last_callback_error = ""

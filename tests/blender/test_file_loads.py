@@ -1,5 +1,5 @@
 """50 file loads in a row (files with and without crowds, revert, empty home file): exactly one
-draw handler throughout, GPU data freed and crowds marked dirty at each load, and a saved crowd
+draw handler throughout, GPU data freed and derived data forgotten at each load, and a saved crowd
 drawn again after reopening. The Blender-side callback never raises."""
 
 import os
@@ -56,7 +56,7 @@ for load in range(LOADS):
           f"load {load}: {debug['draw_handler']} draw handlers, {debug['app_handler']} app handlers")
     check(FakeRenderer.freed - freed_before == holding and debug["gpu_objects"] == 0,
           f"load {load}: GPU data not freed by the load")
-    check(all(rt.dirty for rt in state.all_runtimes()), f"load {load}: a crowd not marked dirty")
+    check(not state.all_runtimes(), f"load {load}: derived data of the old file kept")
     draw_handler.crowd_cache_draw_callback()  # the reopened crowd asks for a rebuild, never raises
 
 check(registration._debug_state()["callback_errors"] == 0,

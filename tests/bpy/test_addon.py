@@ -459,3 +459,12 @@ def test_convert_to_objects_plays_each_agent_as_the_crowd_does(empty_file):
             copy.to_mesh_clear()
         error = np.abs(np.concatenate(got) - expected).max()
         assert error < 1e-3 * rt.character.diagonal, (i, error)
+
+
+def test_a_removed_crowd_is_forgotten_on_the_next_draw(demo_crowd):
+    scene, crowd = demo_crowd
+    draw_handler.draw_crowds(bpy.context)
+    assert registration._debug_state()["runtimes"] == 1
+    scene.crowd_cache.crowds.remove(0)  # from Python, or by an undo: no operator involved
+    draw_handler.draw_crowds(bpy.context)
+    assert registration._debug_state()["runtimes"] == 0

@@ -3,9 +3,12 @@ nothing of ours is registered, after each enable exactly one of each; memory sta
 Also: unregister() twice is harmless, a register() failing halfway leaves nothing."""
 
 import importlib.util
+import os
 import sys
 import tempfile
 
+# A script run by `blender --python` does not get its own folder on sys.path.
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import ROOT, check, rss_bytes
 
 import bpy  # noqa: E402

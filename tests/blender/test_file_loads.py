@@ -3,8 +3,11 @@ draw handler throughout, GPU data freed and derived data forgotten at each load,
 drawn again after reopening. The Blender-side callback never raises."""
 
 import os
+import sys
 import tempfile
 
+# A script run by `blender --python` does not get its own folder on sys.path.
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import check
 
 import bpy  # noqa: E402

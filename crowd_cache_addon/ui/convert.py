@@ -47,7 +47,8 @@ def convert(scene, crowd, character, library, agents, progress=None):
     _speed_checked(agents.speed, crowd.name)
     fps = scene.render.fps / scene.render.fps_base
     actions = [item.action for item in crowd.actions]
-    slots = [slot_for(armature, action) for action in actions]
+    # Slotted actions (Blender 4.4+): each strip must name the slot that animates the armature.
+    slots = [slot_for(armature, action) if hasattr(action, "slots") else None for action in actions]
     scene_end = scene.frame_end
     collection = bpy.data.collections.new(f"{crowd.name} Objects")
     scene.collection.children.link(collection)

@@ -77,7 +77,16 @@ def plan_frame(context, scene, crowd, rt, planner):
     rt.plan = planner.plan(agents.states_at(table, seconds), future)
     rt.frame, rt.agents = frame, agents
     state.counters["plans"] += 1
+    _tag_sidebar(context)  # new statistics: the Crowd tab shows them (once per frame, not per redraw)
     return rt.plan, agents
+
+
+def _tag_sidebar(context):
+    area = getattr(context, "area", None)
+    if area is not None and area.type == 'VIEW_3D':
+        for region in area.regions:
+            if region.type == 'UI':
+                region.tag_redraw()
 
 
 def draw_crowd(context, scene, crowd, rt, camera=None) -> bool:

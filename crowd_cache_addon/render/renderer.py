@@ -98,6 +98,7 @@ class CrowdRenderer:
         self._crowd_key = None
         self._baked_all = False
         self._target_size = None
+        self._baked_plan = None  # the last plan whose keys were baked
 
     # -- resources, created on first use ------------------------------------------------------
 
@@ -172,6 +173,7 @@ class CrowdRenderer:
         self._crowd_key = None
         self._baked_all = False
         self._target_size = None
+        self._baked_plan = None
 
     # -- one frame --------------------------------------------------------------------------
 
@@ -292,7 +294,10 @@ class CrowdRenderer:
         cache = None
         if mode == "cache":
             cache = self._cache()[0]
-            self._bake(plan.bake_keys, plan.bake_slots)
+            # One plan per scene frame serves every redraw and viewport: bake it only once.
+            if plan is not self._baked_plan:
+                self._bake(plan.bake_keys, plan.bake_slots)
+                self._baked_plan = plan
         elif mode == "baked":
             cache = self._baked_cache()
 

@@ -168,7 +168,7 @@ class CountingBackend:
 
     def __init__(self, backend):
         self._backend = backend
-        self.calls = dict.fromkeys(self.CREATES + ("update_texture", "free"), 0)
+        self.calls = dict.fromkeys(self.CREATES + ("update_texture", "free", "draw"), 0)
 
     def __getattr__(self, name):
         attribute = getattr(self._backend, name)
@@ -205,3 +205,20 @@ def test_frames_after_the_first_create_nothing(backend, synthetic):
     assert 5 <= counting.calls["update_texture"] - uploads <= 10
     renderer.free()
     assert counting.calls["free"] == sum(created.values())
+
+
+def test_redrawing_a_frame_does_not_bake_again(backend, synthetic):
+    character, library = synthetic
+    table = library.table
+    counting = CountingBackend(backend)
+    renderer = CrowdRenderer(counting, character, library, 5)
+    crowd = scatter(table, 30, seed=4)
+    camera = frame_crowd(crowd.transforms, character.bounds(), 1.0)
+    plan = Planner(table, 5).plan(crowd.states_at(table, 0.0))
+    assert len(plan.bake_keys) and plan.stats.blended and plan.stats.skinned
+    first, _ = renderer.render(plan, crowd, camera, (32, 32))
+    assert counting.calls["draw"] == 3  # bake, blend, skin
+    again, _ = renderer.render(plan, crowd, camera, (32, 32))  # another viewport, same frame
+    assert counting.calls["draw"] == 5
+    assert np.array_equal(first, again)
+    renderer.free()

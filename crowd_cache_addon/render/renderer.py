@@ -162,7 +162,8 @@ class CrowdRenderer:
         return self._resource("target", lambda: self.backend.target(width, height))
 
     def free(self):
-        """Release every GPU resource; the renderer can draw again afterwards (it re-creates)."""
+        """Release every GPU resource; the renderer can draw again afterwards (it re-creates).
+        The cache comes back empty: reset the planner too, or it will blend keys never baked."""
         for handle in reversed(list(self._resources.values())):  # framebuffers before textures
             self.backend.free(handle)
         for program in self._programs.values():

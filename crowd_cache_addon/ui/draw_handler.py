@@ -16,6 +16,7 @@ import time
 
 import bpy
 
+from .. import api
 from ..core.errors import CrowdCacheError
 from . import handlers, sources, state
 from .validate import crowd_problem
@@ -51,8 +52,6 @@ def agents_for_frame(context, crowd, rt):
 def ensure_planner(crowd, rt):
     key = planner_key(crowd)
     if rt.planner is None or rt.planner_key != key:
-        from .. import api
-
         rt.planner = api.make_planner(crowd, rt.library, rt.character)
         rt.planner_key = key
         rt.free_gpu()  # the GPU cache must start as empty as the new planner's
@@ -94,14 +93,12 @@ def draw_crowd(context, scene, crowd, rt, camera=None) -> bool:
     if problem:
         rt.error = problem
         return False
-    if rt.dirty or rt.key != _extract_key(crowd):
+    if rt.dirty or rt.key != api.extract_key(crowd):
         rt.dirty, rt.error, rt.stats = True, "", {}
         handlers.schedule_rebuild()
         return False
     if rt.library is None:  # the last build failed: its error stays until the settings change
         return False
-    from .. import api
-
     start = time.perf_counter()
     drawn = camera is not None or getattr(context, "region_data", None) is not None
     planner = ensure_planner(crowd, rt)
@@ -118,25 +115,17 @@ def draw_crowd(context, scene, crowd, rt, camera=None) -> bool:
     return True
 
 
-def _extract_key(crowd) -> tuple:
-    from .. import api
-
-    return api.extract_key(crowd)
-
-
 def draw_crowds(context, camera=None) -> int:
     """Plan and draw every shown crowd of the context's scene; returns how many went through
     without a problem (planned, and drawn where there is a view or a camera)."""
     state.counters["draw_calls"] += 1
-    drawn = 0
-    try:
-        scene = context.scene
-        settings = getattr(scene, "crowd_cache", None)
-        crowds = list(settings.crowds) if settings is not None else []
-    except Exception as error:  # no scene (file loading): nothing to draw
-        state.record_callback_error(f"{type(error).__name__}: {error}")
+    scene = getattr(context, "scene", None)
+    settings = getattr(scene, "crowd_cache", None)
+    if settings is None:  # no scene (a file is loading) or the add-on is going away
         return 0
+    crowds = list(settings.crowds)
     state.forget_others(scene, crowds)
+    drawn = 0
     for crowd in crowds:
         if not crowd.enabled:
             continue
@@ -146,7 +135,7 @@ def draw_crowds(context, camera=None) -> int:
         except CrowdCacheError as error:
             rt.error = str(error)
         except Exception as error:  # a bug of ours: never let it out of a draw callback
-            rt.error = f"Internal error: {type(error).__name__}: {error}"
+            rt.error = f"Internal error: {type(error).__name__}: {' '.join(str(error).split())}"
             state.record_callback_error(rt.error)
     return drawn
 

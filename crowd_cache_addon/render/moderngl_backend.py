@@ -21,11 +21,12 @@ class _Mesh:
                         for name, a in attributes.items()}
         self.components = {name: a.shape[1] for name, a in attributes.items()}
         self.index = ctx.buffer(np.ascontiguousarray(triangles, dtype=np.uint32).tobytes())
-        self.vertex_count = len(next(iter(attributes.values())))
+        # What one draw covers: every index of the triangles, or every vertex as a point.
+        self.counts = {"TRIS": 3 * len(triangles), "POINTS": len(next(iter(attributes.values())))}
         self.vertex_arrays = {}  # (program, primitive) -> VertexArray, built on first draw
 
     def vertex_array(self, program, primitive):
-        key = (id(program), primitive)
+        key = (program, primitive)
         if key not in self.vertex_arrays:
             content = [(self.buffers[name], f"{self.components[name]}f", name)
                        for name in self.buffers if name in program]
@@ -143,7 +144,8 @@ class ModernGLBackend(Backend):
                 else:
                     member.value = value
         mode = mgl.TRIANGLES if primitive == "TRIS" else mgl.POINTS
-        mesh.vertex_array(gl, primitive).render(mode, instances=instances)
+        mesh.vertex_array(gl, primitive).render(mode, vertices=mesh.counts[primitive],
+                                                instances=instances)
 
     def read_pixels(self, target):
         width, height = target.size

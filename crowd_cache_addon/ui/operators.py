@@ -1,8 +1,11 @@
 """Operators: each gathers its context, calls one api function and reports the outcome.
 
-Errors of ours (CrowdCacheError) become one ERROR report and CANCELLED; nothing else is caught,
-so a bug shows as one (rather than being hidden).
+Errors of ours (CrowdCacheError) become one ERROR report and CANCELLED; any other exception is a
+bug of ours and becomes one "Internal error" line too, never a traceback in the user's face (set
+CROWD_CACHE_DEBUG=1 to have it raised, as on the command line).
 """
+
+import os
 
 import bpy
 from bpy.props import StringProperty
@@ -25,7 +28,11 @@ def call_api(operator, function, *args, **kwargs):
         return True, function(*args, **kwargs)
     except CrowdCacheError as error:
         operator.report({'ERROR'}, str(error))
-        return False, None
+    except Exception as error:
+        if os.environ.get("CROWD_CACHE_DEBUG"):
+            raise
+        operator.report({'ERROR'}, f"Internal error: {type(error).__name__}: {' '.join(str(error).split())}")
+    return False, None
 
 
 def _agent_count(context, crowd) -> int:

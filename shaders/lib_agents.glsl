@@ -26,7 +26,7 @@ Instance fetch_instance(int instance)
 }
 
 /* The instance this vertex belongs to. Every draw starts at instance 0 and adds its offset into
- * u_instances itself, which means the same on every backend. */
+ * u_instances itself, so the index means the same on every backend. */
 Instance current_instance()
 {
   return fetch_instance(gpu_InstanceIndex + u_instance_offset);

@@ -38,6 +38,17 @@ zip_path = build_extension.build(dist.name)
 bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo='user_default',
                                          enable_on_install=True)
 check(MODULE in bpy.context.preferences.addons, "the installed extension is not enabled")
+# Nothing GPU-related at import or register time: in background mode the GPU is still off.
+check(not [name for name in sys.modules if name.startswith(MODULE) and ".render." in name],
+      "enabling imported the renderer")
+if bpy.app.background:
+    import gpu
+
+    try:
+        gpu.capabilities.max_texture_size_get()
+        check(False, "enabling initialised the GPU")
+    except SystemError:
+        pass
 
 baseline = 0
 for cycle in range(CYCLES):

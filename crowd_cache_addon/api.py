@@ -237,6 +237,15 @@ def cache_bytes(scene, crowd) -> int:
     return int(crowd.cache_size) * vertices * BYTES_PER_ENTRY
 
 
+def agent_limit(max_texture_size: int | None = None) -> int:
+    """The most agents one crowd can have: their placements fill rows of one texture, at most
+    max_texture_size rows (default: the conservative 16384 every supported GPU reaches)."""
+    from .core.texture import DEFAULT_MAX_SIZE
+    from .render.interface import AGENT_TEXELS, ROW_WIDTH
+
+    return int(max_texture_size or DEFAULT_MAX_SIZE) * ROW_WIDTH // AGENT_TEXELS
+
+
 def built_crowd(scene, crowd):
     """The crowd's runtime data, extracting first when it is stale (raises CrowdCacheError)."""
     from .ui import state

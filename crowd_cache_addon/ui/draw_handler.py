@@ -40,8 +40,12 @@ def agents_for_frame(context, crowd, rt):
     """The crowd's agents now: scattered ones are fixed, point ones follow their object."""
     if crowd.source == 'POINTS':
         depsgraph = context.evaluated_depsgraph_get()
-        if sources.evaluated_point_count(crowd.point_object, depsgraph) == 0:
+        count = sources.evaluated_point_count(crowd.point_object, depsgraph)
+        if count == 0:
             raise CrowdCacheError(f"Point object '{crowd.point_object.name}' has no points")
+        if count > api.agent_limit():  # refused before anything is read or allocated
+            raise CrowdCacheError(f"Point object '{crowd.point_object.name}': {count} points are over "
+                                  f"the limit of {api.agent_limit()} agents")
         return sources.points_crowd(crowd, rt.library.table, crowd.point_object, depsgraph)
     if rt.crowd is None or rt.crowd_key != scatter_key(crowd):
         rt.crowd = sources.scatter_crowd(crowd, rt.library.table)

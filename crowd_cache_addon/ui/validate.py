@@ -7,6 +7,8 @@ extraction and rendering, shown in the same place.
 
 from __future__ import annotations
 
+from .. import api
+
 
 def deforming_meshes(scene, armature) -> list:
     """Mesh objects of `scene` deformed by `armature` through an Armature modifier."""
@@ -34,6 +36,9 @@ def crowd_problem(scene, crowd) -> str:
     if crowd.source == 'SCATTER':
         if not sum(item.weight for item in crowd.actions) > 0:
             return "Every action weight is 0: give at least one action a weight"
+        if crowd.agent_count > api.agent_limit():
+            return (f"Count {crowd.agent_count} is over the limit of {api.agent_limit()} agents "
+                    "(placements must fit one GPU texture)")
     else:
         points = crowd.point_object
         if points is None:

@@ -90,6 +90,7 @@ def test_bad_crowds_give_one_line_and_never_raise_in_the_draw(empty_file):
         "nocache": "Cache size is 0",
         "points": "Point object 'NoPoints' has no points",
         "noaction": "Add at least one action",
+        "huge": f"Count {api.agent_limit() + 1} is over the limit of {api.agent_limit()} agents",
         "deleted": "",
     }
     crowd("none", None)
@@ -99,6 +100,7 @@ def test_bad_crowds_give_one_line_and_never_raise_in_the_draw(empty_file):
     crowd("points", arm, source='POINTS', point_object=empty_points)
     crowd("noaction", arm)
     scene.crowd_cache.crowds["noaction"].actions.clear()
+    crowd("huge", arm, agent_count=api.agent_limit() + 1)
     crowd("deleted", arm)
     crowds = scene.crowd_cache.crowds
     api.rebuild_crowd(scene, crowds["points"])

@@ -90,6 +90,8 @@ class _Program:
             return
         if kind == "INT":
             self.shader.uniform_int(name, int(value))
+        elif kind == "BOOL":
+            self.shader.uniform_bool(name, bool(value))
         elif kind == "FLOAT":
             self.shader.uniform_float(name, float(value))
         elif kind == "MAT4":

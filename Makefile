@@ -41,18 +41,25 @@ test-unit: $(STAMP)
 test-blender:
 	$(BLENDER) -b --factory-startup --python-exit-code 1 --python tests/blender/run.py
 
-# The bpy suite on the older LTS releases, each in its own environment (.venv-bpy-4.2, .venv-bpy-4.5).
+# The unit, bpy and Blender-script suites on the older LTS releases, each in its own environment
+# (.venv-bpy-4.2, .venv-bpy-4.5) pinned by requirements-bpy-<version>.txt; every version runs,
+# then the target fails if any did.
 MATRIX := 4.2 4.5
-test-matrix:
-	@for v in $(MATRIX); do \
-	  env=.venv-bpy-$$v; \
-	  test -x $$env/bin/python || $(PYTHON) -m venv $$env || exit 1; \
-	  $$env/bin/python -m pip install --disable-pip-version-check -q "bpy~=$$v.0" numpy==1.26.4 \
-	    pytest==9.2.0 pytest-timeout==2.4.0 hypothesis==6.170.15 || exit 1; \
-	  echo "== bpy $$v"; \
-	  $$env/bin/python -m pytest -q -p no:cacheprovider tests/bpy || exit 1; \
-	  $$env/bin/python tests/blender/run.py || exit 1; \
-	done
+
+.venv-bpy-%/.requirements-installed: requirements-bpy-%.txt
+	@test -x .venv-bpy-$*/bin/python || $(PYTHON) -m venv .venv-bpy-$*
+	.venv-bpy-$*/bin/python -m pip install --disable-pip-version-check -q -r $<
+	@touch $@
+
+test-matrix: $(MATRIX:%=.venv-bpy-%/.requirements-installed)
+	@failed=""; for v in $(MATRIX); do \
+	  py=.venv-bpy-$$v/bin/python; start=$$(date +%s); \
+	  echo "== bpy $$v ($$(sed -n 's/^bpy==//p' requirements-bpy-$$v.txt))"; \
+	  $$py -m pytest -q -p no:cacheprovider tests/unit && \
+	  $$py -m pytest -q -p no:cacheprovider tests/bpy && \
+	  $$py tests/blender/run.py && result=passed || { result=FAILED; failed="$$failed $$v"; }; \
+	  echo "== bpy $$v: $$result in $$(( $$(date +%s) - start )) s"; \
+	done; test -z "$$failed" || { echo "test-matrix: failed on bpy$$failed"; exit 1; }
 
 clean:
 	rm -rf $(VENV) .venv-bpy-* dist build

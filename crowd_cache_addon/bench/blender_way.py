@@ -49,6 +49,8 @@ def deviation(character, library, crowd, seconds, deformed) -> float:
 
 
 def _add_agent(bpy, scene, arm, body, index, action, offset, speed, transform, last_frame):
+    from ..blender import compat
+
     agent = arm.copy()
     agent.name = f"agent{index:05d}"
     agent.animation_data.action = None
@@ -65,7 +67,7 @@ def _add_agent(bpy, scene, arm, body, index, action, offset, speed, transform, l
     # (modulo the action's length), as the project's crowd does at time (f - FIRST_FRAME) / fps.
     track = agent.animation_data.nla_tracks.new()
     strip = track.strips.new(action.name, FIRST_FRAME, action)
-    strip.action_slot = action.slots[0]
+    compat.assign(strip, action, compat.object_slots(action)[0])
     length = action.frame_range[1] - action.frame_range[0]
     strip.scale = 1.0 / speed
     start = FIRST_FRAME - FPS * offset / speed

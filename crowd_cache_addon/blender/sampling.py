@@ -1,10 +1,11 @@
 """Sampling an armature's actions by evaluating the real pose at regular keyframe times.
 
 Which actions an armature has (its active action, then its NLA strips from the top track down),
-which slot each one plays through (Blender 5 slotted actions), the regular keyframe times of an
-action (the last one on the action's end), and playing one action alone: assigned as the active
-action with NLA evaluation off, so constraints and drivers act as they do in Blender. The callers
-wrap all of this in snapshot.preserved(), which puts the user's set-up back.
+which slot each one plays through (slotted actions, Blender 4.4+: compat.py), the regular
+keyframe times of an action (the last one on the action's end), and playing one action alone:
+assigned as the active action with NLA evaluation off, so constraints and drivers act as they do
+in Blender. The callers wrap all of this in snapshot.preserved(), which puts the user's set-up
+back.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import bpy
 import numpy as np
 
 from ..core.errors import CharacterError
+from . import compat
 
 RATE_PROPERTY = "crowd_cache_rate"  # keyframes per second, a per-action default
 LOOP_PROPERTY = "crowd_cache_loop"  # bool, overrides loop detection
@@ -26,7 +28,7 @@ class Sampling:
     """Where one action is sampled: `frames` (scene frames, possibly fractional) at `rate`."""
 
     action: bpy.types.Action
-    slot: bpy.types.ActionSlot
+    slot: object  # bpy.types.ActionSlot; None before Blender 4.4
     frames: np.ndarray
     rate: float  # keyframes per second, adjusted so that the spacing is regular
     duration: float  # seconds from the first keyframe to the last
@@ -39,14 +41,14 @@ def armature_actions(armature) -> list:
     found = []
     if anim is not None:
         if anim.action is not None:
-            found.append((anim.action, anim.action_slot))
+            found.append((anim.action, compat.active_slot(anim)))
         for track in reversed(anim.nla_tracks):  # tracks[0] is the bottom one
             for strip in track.strips:
                 if strip.action is not None:
-                    found.append((strip.action, strip.action_slot))
+                    found.append((strip.action, compat.strip_slot(strip)))
     wanted = "OB" + armature.name
     for action in bpy.data.actions:
-        slot = action.slots.get(wanted)
+        slot = compat.slot_named(action, wanted)
         if slot is not None:
             found.append((action, slot))
     seen, unique = set(), []
@@ -63,25 +65,20 @@ def slot_for(armature, action, slot=None):
     if slot is not None:
         return slot
     wanted = "OB" + armature.name
-    objects = [s for s in action.slots if s.target_id_type in ("OBJECT", "UNSPECIFIED")]
+    objects = compat.object_slots(action)
     for s in objects:
-        if s.identifier == wanted:
+        if s is not None and s.identifier == wanted:
             return s
     if len(objects) == 1:
         return objects[0]
+    names = ", ".join(s.identifier for s in compat.slots(action)) or "none"
     raise CharacterError(f"action '{action.name}': no slot for armature '{armature.name}' "
-                         f"(slots: {', '.join(s.identifier for s in action.slots) or 'none'})")
+                         f"(slots: {names})")
 
 
 def _keyframe_points(action, slot) -> int:
     """The most keyframe points of any F-curve of the action's slot."""
-    most = 0
-    for layer in action.layers:
-        for strip in layer.strips:
-            bag = strip.channelbag(slot) if slot is not None else None
-            if bag is not None:
-                most = max([most] + [len(fc.keyframe_points) for fc in bag.fcurves])
-    return most
+    return max([0] + [len(fc.keyframe_points) for fc in compat.fcurves(action, slot)])
 
 
 def keyframe_times(action, slot, rate: float, fps: float) -> Sampling:
@@ -105,8 +102,7 @@ def play_alone(armature, action, slot):
     anim = armature.animation_data or armature.animation_data_create()
     if anim.use_tweak_mode:
         raise CharacterError(f"armature '{armature.name}': the NLA is in tweak mode; leave it first")
-    anim.action = action
-    anim.action_slot = slot
+    compat.assign(anim, action, slot)
     anim.use_nla = False
     anim.action_influence = 1.0
     anim.action_blend_type = "REPLACE"

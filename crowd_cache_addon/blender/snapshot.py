@@ -12,6 +12,8 @@ import contextlib
 
 import bpy
 
+from . import compat
+
 _ANIM_FIELDS = ("use_nla", "action_influence", "action_blend_type", "action_extrapolation")
 _POSE_FIELDS = ("location", "rotation_quaternion", "rotation_euler", "rotation_axis_angle", "scale")
 _OBJECT_FIELDS = ("location", "rotation_quaternion", "rotation_euler", "rotation_axis_angle", "scale",
@@ -31,7 +33,7 @@ def _animation(anim) -> dict | None:
         return None
     return {
         "action": anim.action.name if anim.action else None,
-        "action_slot": anim.action_slot.identifier if anim.action_slot else None,
+        "action_slot": getattr(compat.active_slot(anim), "identifier", None),
         **_values(anim, _ANIM_FIELDS),
         "use_tweak_mode": anim.use_tweak_mode,
         "nla": [{"name": t.name, "mute": t.mute, "is_solo": t.is_solo,
@@ -68,9 +70,9 @@ def take(objects=None) -> dict:
 def _restore_animation(anim, state):
     if anim is None or state is None:
         return
-    anim.action = bpy.data.actions.get(state["action"]) if state["action"] else None
-    if state["action_slot"] is not None and anim.action is not None:
-        anim.action_slot = anim.action.slots.get(state["action_slot"])
+    action = bpy.data.actions.get(state["action"]) if state["action"] else None
+    slot = state["action_slot"]
+    compat.assign(anim, action, compat.slot_named(action, slot) if action and slot else None)
     for name in _ANIM_FIELDS:
         setattr(anim, name, state[name])
     tracks = list(zip(anim.nla_tracks, state["nla"]))

@@ -4,6 +4,7 @@ import bpy
 import numpy as np
 import pytest
 
+from crowd_cache_addon.blender import compat
 from crowd_cache_addon.blender.demo_character import DEMO_ACTIONS, build_demo
 
 
@@ -125,7 +126,7 @@ def test_actions_lengths_loops_and_rates(demo):
     assert actions["walk"]["crowd_cache_loop"] and not actions["jump"]["crowd_cache_loop"]
     for action in actions.values():
         assert action["crowd_cache_rate"] > 0 and action.use_fake_user
-        assert len(action.slots) == 1
+        assert len(compat.object_slots(action)) == 1
 
 
 def test_every_action_plays_and_loops_close(demo):
@@ -134,7 +135,7 @@ def test_every_action_plays_and_loops_close(demo):
         for name in DEMO_ACTIONS:
             action = actions[name]
             arm.animation_data.action = action
-            assert arm.animation_data.action_slot is not None, name
+            assert compat.active_slot(arm.animation_data) in compat.object_slots(action), name
             start, end = (int(f) for f in action.frame_range)
             scene.frame_set(start)
             first = _pose(scene, arm)
@@ -215,8 +216,10 @@ def test_build_only_adds_and_keeps_the_users_state():
     try:
         state = lambda: (  # noqa: E731
             scene.frame_current, bpy.context.view_layer.objects.active, sorted(o.name for o in bpy.context.selected_objects),
-            user.name, tuple(user.location), user.animation_data.action, user.animation_data.action_slot.identifier,
-            [s.identifier for s in walk.slots], walk.frame_range[:], bpy.context.mode, len(bpy.data.scenes))
+            user.name, tuple(user.location), user.animation_data.action,
+            getattr(compat.active_slot(user.animation_data), "identifier", None),
+            [s.identifier for s in compat.slots(walk)], walk.frame_range[:], bpy.context.mode,
+            len(bpy.data.scenes))
         expected = state()
         existing = _new_ids()
         arm = build_demo()
@@ -226,6 +229,7 @@ def test_build_only_adds_and_keeps_the_users_state():
         actions = _actions(existing)
         assert set(actions) == set(DEMO_ACTIONS) and actions["walk"] != walk
         arm.animation_data.action = actions["run"]
-        assert arm.animation_data.action_slot.identifier == "OB" + arm.name
+        slot = compat.active_slot(arm.animation_data)
+        assert slot.identifier == "OB" + arm.name if compat.SLOTTED_ACTIONS else slot is None
     finally:
         _remove_added(before)

@@ -6,7 +6,7 @@ import pytest
 import bpy
 from conftest import asset
 from crowd_cache_addon import api
-from crowd_cache_addon.blender import extract
+from crowd_cache_addon.blender import compat, extract
 from crowd_cache_addon.core.errors import LimitError
 from crowd_cache_addon.core.skinning import skin
 
@@ -30,7 +30,8 @@ def test_counts_and_actions(loaded):
     vertices, bones, actions = EXPECTED[name]
     assert character.vertex_count == vertices  # the importer's bone display shape is left out
     assert character.bone_count == bones == len(library.bone_names)
-    assert [a.name for a in library.actions] == actions
+    names = [compat.gltf_action_name(a, character.name) for a in actions]  # importer's names
+    assert [a.name for a in library.actions] == names
     assert character.triangles.max() < vertices and character.triangles.dtype == np.uint32
 
 
@@ -74,9 +75,10 @@ LOOPS = {"RiggedSimple": {"Anim_0": True}, "RiggedFigure": {"Anim_0": False},
 
 
 def test_loops_are_detected(loaded):
-    name, _, library = loaded
+    name, character, library = loaded
     loops = {a.name: a.loop for a in library.actions}
-    assert {a: loops[a] for a in LOOPS[name]} == LOOPS[name]
+    got = {a: loops[compat.gltf_action_name(a, character.name)] for a in LOOPS[name]}
+    assert got == LOOPS[name]
 
 
 def test_rigid_parts_and_shape_keys():

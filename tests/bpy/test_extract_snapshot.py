@@ -11,7 +11,7 @@ import pytest
 
 import bpy
 from conftest import asset
-from crowd_cache_addon.blender import extract, sources, snapshot
+from crowd_cache_addon.blender import compat, extract, sources, snapshot
 from crowd_cache_addon.blender.sampling import matrices
 
 
@@ -22,8 +22,8 @@ def robot():
     anim = arm.animation_data
     anim.nla_tracks["Wave"].mute = False
     anim.nla_tracks["Idle"].is_solo = True
-    anim.action = bpy.data.actions["Jump"]
-    anim.action_slot = bpy.data.actions["Jump"].slots["OBRobotArmature"]
+    jump = bpy.data.actions[compat.gltf_action_name("Jump", arm.name)]
+    compat.assign(anim, jump, compat.slot_named(jump, "OBRobotArmature"))
     anim.action_influence = 0.7
     bpy.context.scene.frame_set(7, subframe=0.25)
     for ob in bpy.context.scene.objects:

@@ -1,0 +1,65 @@
+"""Every difference between the Blender versions Crowd Cache runs on, in one place.
+
+Blender 4.4 made actions slotted (an action holds channels for several IDs, each user picks a
+slot: `animation_data.action_slot`, `NlaStrip.action_slot`, F-curves in layers, strips and
+channelbags). Before 4.4 (4.2 LTS, 4.3) an action is one flat list of F-curves and there are no
+slots: there, every function here takes and returns None for a slot.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+SLOTTED_ACTIONS = hasattr(bpy.types, "ActionSlot")  # Blender 4.4+
+
+
+def active_slot(anim):
+    """The slot the animation data plays its active action through (None before 4.4)."""
+    return anim.action_slot if SLOTTED_ACTIONS else None
+
+
+def strip_slot(strip):
+    return strip.action_slot if SLOTTED_ACTIONS else None
+
+
+def assign(owner, action, slot):
+    """Make `action` (through `slot`) the action of `owner`: AnimData or NlaStrip."""
+    owner.action = action
+    if SLOTTED_ACTIONS and slot is not None:
+        owner.action_slot = slot
+
+
+def slots(action) -> list:
+    return list(action.slots) if SLOTTED_ACTIONS else []
+
+
+def slot_named(action, identifier: str):
+    """The slot `identifier` ('OB' + object name) of `action`; None if missing or before 4.4."""
+    return action.slots.get(identifier) if SLOTTED_ACTIONS else None
+
+
+def fcurves(action, slot) -> list:
+    """The F-curves `slot` of `action` animates (before 4.4: all of the action's)."""
+    if not SLOTTED_ACTIONS:
+        return list(action.fcurves)
+    found = []
+    for layer in action.layers:
+        for strip in layer.strips:
+            bag = strip.channelbag(slot) if slot is not None else None
+            if bag is not None:
+                found.extend(bag.fcurves)
+    return found
+
+
+def object_slots(action) -> list:
+    """The slots of `action` that can animate an object; before 4.4 only [None]: the action as a
+    whole."""
+    if not SLOTTED_ACTIONS:
+        return [None]
+    return [s for s in action.slots if s.target_id_type in ("OBJECT", "UNSPECIFIED")]
+
+
+def gltf_action_name(clip: str, object_name: str) -> str:
+    """The name Blender's glTF importer gives animation `clip` of an object: since 4.4 one
+    slotted action per clip, named after it; before, one action per clip and object."""
+    return clip if SLOTTED_ACTIONS else f"{clip}_{object_name}"

@@ -281,10 +281,25 @@ def export_crowd_texture(scene, crowd, out: str) -> dict:
 def convert_to_objects(scene, crowd, progress=None):
     """The crowd as real armature and mesh copies (one NLA strip each) in a new collection, for
     final renders; agents from points are taken as they stand at the current frame. Returns the
-    collection. progress(done, total) is called after each agent."""
+    collection. progress(done, total) is called after each agent; returning False cancels (and
+    nothing is kept, as when it fails halfway)."""
+    from .ui import convert
+
+    return convert.convert(scene, crowd, *_conversion_inputs(scene, crowd), progress)
+
+
+def convert_to_objects_steps(scene, crowd):
+    """convert_to_objects one agent per step, for a modal operator: a generator yielding
+    (done, total) and returning the collection; closing it early keeps nothing."""
+    from .ui import convert
+
+    return convert.convert_steps(scene, crowd, *_conversion_inputs(scene, crowd))
+
+
+def _conversion_inputs(scene, crowd):
     import bpy
 
-    from .ui import convert, sources
+    from .ui import sources
 
     rt = built_crowd(scene, crowd)
     if crowd.source == 'POINTS':
@@ -292,7 +307,7 @@ def convert_to_objects(scene, crowd, progress=None):
                                       bpy.context.evaluated_depsgraph_get())
     else:
         agents = sources.scatter_crowd(crowd, rt.library.table)
-    return convert.convert(scene, crowd, rt.character, rt.library, agents, progress)
+    return rt.character, rt.library, agents
 
 
 def benchmark_crowd(scene, crowd, frames: int = 12, resolution=(256, 256)) -> dict:

@@ -38,7 +38,23 @@ def _speed_checked(speeds, crowd_name):
 
 
 def convert(scene, crowd, character, library, agents, progress=None):
-    """Make the objects; returns the new collection. progress(done, total) after each agent."""
+    """Make the objects; returns the new collection. progress(done, total) is called after each
+    agent; returning False cancels, and then nothing made so far is kept."""
+    steps = convert_steps(scene, crowd, character, library, agents)
+    try:
+        while True:
+            done, total = next(steps)
+            if progress is not None and progress(done, total) is False:
+                steps.close()
+                raise CrowdCacheError(f"Convert to Objects: cancelled after {done} of {total} agents; "
+                                      "nothing was kept")
+    except StopIteration as finished:
+        return finished.value
+
+
+def convert_steps(scene, crowd, character, library, agents):
+    """The conversion one agent at a time: yields (done, total), returns the collection. Closing
+    it early (a cancel) or an error halfway removes everything it made, so nothing half-made stays."""
     from ..blender.extract import character_meshes
     from ..blender.sampling import slot_for
 
@@ -52,34 +68,42 @@ def convert(scene, crowd, character, library, agents, progress=None):
     scene_end = scene.frame_end
     collection = bpy.data.collections.new(f"{crowd.name} Objects")
     scene.collection.children.link(collection)
+    made = []
     total = len(agents)
-    for i in range(total):  # one-off object creation, not the per-frame path
-        place = _agent_matrix(agents.transforms[i])
-        agent = armature.copy()  # shares the armature data
-        agent.name = f"{crowd.name}.{i:04d}"
-        agent.animation_data_clear()
-        agent.matrix_world = place @ armature.matrix_world
-        collection.objects.link(agent)
-        _play(agent, actions[agents.action[i]], slots[agents.action[i]],
-              library.table.loops[agents.action[i]], float(agents.offset[i]), float(agents.speed[i]),
-              fps, scene_end)
-        for mesh, bone in meshes:
-            part = mesh.copy()  # shares the mesh data
-            part.name = f"{agent.name}.{mesh.name}"
-            collection.objects.link(part)
-            for modifier in part.modifiers:
-                if modifier.type == 'ARMATURE' and modifier.object == armature:
-                    modifier.object = agent
-            if mesh.parent == armature:
-                part.parent = agent  # keeps the original parent inverse: the same relative place
-                if bone is not None:
-                    part.parent_type, part.parent_bone = 'BONE', bone
-            else:
-                part.parent = agent
-                part.matrix_parent_inverse = agent.matrix_world.inverted()
-                part.matrix_world = place @ mesh.matrix_world
-        if progress is not None:
-            progress(i + 1, total)
+    try:
+        for i in range(total):  # one-off object creation, not the per-frame path
+            place = _agent_matrix(agents.transforms[i])
+            agent = armature.copy()  # shares the armature data
+            made.append(agent)
+            agent.name = f"{crowd.name}.{i:04d}"
+            agent.animation_data_clear()
+            agent.matrix_world = place @ armature.matrix_world
+            collection.objects.link(agent)
+            _play(agent, actions[agents.action[i]], slots[agents.action[i]],
+                  library.table.loops[agents.action[i]], float(agents.offset[i]),
+                  float(agents.speed[i]), fps, scene_end)
+            for mesh, bone in meshes:
+                part = mesh.copy()  # shares the mesh data
+                made.append(part)
+                part.name = f"{agent.name}.{mesh.name}"
+                collection.objects.link(part)
+                for modifier in part.modifiers:
+                    if modifier.type == 'ARMATURE' and modifier.object == armature:
+                        modifier.object = agent
+                if mesh.parent == armature:
+                    part.parent = agent  # keeps the original parent inverse: the same relative place
+                    if bone is not None:
+                        part.parent_type, part.parent_bone = 'BONE', bone
+                else:
+                    part.parent = agent
+                    part.matrix_parent_inverse = agent.matrix_world.inverted()
+                    part.matrix_world = place @ mesh.matrix_world
+            yield i + 1, total
+    except BaseException:  # GeneratorExit (cancelled) included
+        for obj in made:
+            bpy.data.objects.remove(obj)
+        bpy.data.collections.remove(collection)
+        raise
     return collection
 
 

@@ -6,6 +6,7 @@ CROWD_CACHE_DEBUG=1 to have it raised, as on the command line).
 """
 
 import os
+import time
 
 import bpy
 from bpy.props import StringProperty
@@ -170,12 +171,27 @@ class CROWD_CACHE_OT_export_texture(_CrowdOperator, bpy.types.Operator):
         return {'FINISHED'} if ok else {'CANCELLED'}
 
 
+def _advance(steps, seconds: float, window_manager):
+    """Run conversion steps for about `seconds`; the collection once done, else None."""
+    deadline = time.perf_counter() + seconds
+    try:
+        while True:
+            done, _total = next(steps)
+            window_manager.progress_update(done)
+            if time.perf_counter() >= deadline:
+                return None
+    except StopIteration as finished:
+        return finished.value
+
+
 class CROWD_CACHE_OT_convert_to_objects(_CrowdOperator, bpy.types.Operator):
     """Make real armature and mesh copies of every agent, for final renders in EEVEE or Cycles"""
 
     bl_idname = "crowd_cache.convert_to_objects"
     bl_label = "Convert to Objects"
     bl_options = {'REGISTER', 'UNDO'}
+
+    SLICE_S = 0.05  # work per timer tick: the interface stays responsive and Esc is heard
 
     def invoke(self, context, event):
         from .convert import WARN_ABOVE_AGENTS
@@ -184,22 +200,45 @@ class CROWD_CACHE_OT_convert_to_objects(_CrowdOperator, bpy.types.Operator):
         if count > WARN_ABOVE_AGENTS:
             return context.window_manager.invoke_confirm(
                 self, event, title="Convert to Objects",
-                message=f"This makes {count} armatures and their meshes; it may take a while")
+                message=f"This makes {count} armatures and their meshes (Esc cancels)")
         return self.execute(context)
 
     def execute(self, context):
-        crowd = _active(context)
+        ok, self._steps = call_api(self, api.convert_to_objects_steps, context.scene, _active(context))
+        if not ok:
+            return {'CANCELLED'}
+        if bpy.app.background or context.window is None:  # no event loop: all in one go
+            return self._step(context, float("inf"))
         window_manager = context.window_manager
-        window_manager.progress_begin(0, max(1, _agent_count(context, crowd)))
-        try:
-            ok, collection = call_api(
-                self, api.convert_to_objects, context.scene, crowd,
-                progress=lambda done, _total: window_manager.progress_update(done))
-        finally:
-            window_manager.progress_end()
+        window_manager.progress_begin(0, max(1, _agent_count(context, _active(context))))
+        self._timer = window_manager.event_timer_add(0.01, window=context.window)
+        window_manager.modal_handler_add(self)
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._steps.close()  # removes everything made so far
+            self._stop(context)
+            self.report({'WARNING'}, "Convert to Objects cancelled; nothing was kept")
+            return {'CANCELLED'}
+        if event.type != 'TIMER':
+            return {'PASS_THROUGH'}
+        result = self._step(context, self.SLICE_S)
+        if result != {'RUNNING_MODAL'}:
+            self._stop(context)
+        return result
+
+    def _step(self, context, seconds):
+        ok, collection = call_api(self, _advance, self._steps, seconds, context.window_manager)
+        if ok and collection is None:
+            return {'RUNNING_MODAL'}
         if ok:
             self.report({'INFO'}, f"Made {len(collection.objects)} objects in '{collection.name}'")
         return {'FINISHED'} if ok else {'CANCELLED'}
+
+    def _stop(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
 
 
 class CROWD_CACHE_OT_benchmark(_CrowdOperator, bpy.types.Operator):

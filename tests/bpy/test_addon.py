@@ -470,3 +470,35 @@ def test_a_removed_crowd_is_forgotten_on_the_next_draw(demo_crowd):
     scene.crowd_cache.crowds.remove(0)  # from Python, or by an undo: no operator involved
     draw_handler.draw_crowds(bpy.context)
     assert registration._debug_state()["runtimes"] == 0
+
+
+def test_convert_cancelled_or_failing_halfway_keeps_nothing(demo_crowd, monkeypatch):
+    from crowd_cache_addon.blender.extract import character_meshes
+    from crowd_cache_addon.core.errors import CrowdCacheError
+    from crowd_cache_addon.ui import convert
+
+    scene, crowd = demo_crowd
+    crowd.agent_count = 3
+    before = (set(bpy.data.objects), set(bpy.data.collections))
+    with pytest.raises(CrowdCacheError, match="cancelled after 1 of 3 agents"):
+        api.convert_to_objects(scene, crowd, progress=lambda done, total: done < 1)
+    assert (set(bpy.data.objects), set(bpy.data.collections)) == before
+
+    calls = []
+
+    def failing_play(*args):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("injected failure")
+        real_play(*args)
+
+    real_play = convert._play
+    monkeypatch.setattr(convert, "_play", failing_play)
+    with pytest.raises(RuntimeError, match="Internal error: RuntimeError: injected failure"):
+        bpy.ops.crowd_cache.convert_to_objects()  # the operator reports one line (an ERROR)
+    assert (set(bpy.data.objects), set(bpy.data.collections)) == before
+
+    monkeypatch.setattr(convert, "_play", real_play)
+    assert bpy.ops.crowd_cache.convert_to_objects() == {'FINISHED'}
+    parts = character_meshes(crowd.character, scene)
+    assert len(set(bpy.data.objects) - before[0]) == 3 * (1 + len(parts))

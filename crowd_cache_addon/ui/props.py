@@ -13,6 +13,8 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        IntProperty, PointerProperty, StringProperty)
 
+from .polls import has_points, is_armature  # see polls.py for why they live there
+
 POLICIES = [
     ("LRU", "LRU", "Evict the key used least recently"),
     ("NFU", "NFU", "Evict the key used least often (aged counters)"),
@@ -34,14 +36,6 @@ SOURCES = [
 ]
 
 
-def _is_armature(_self, obj):
-    return obj.type == 'ARMATURE'
-
-
-def _has_points(_self, obj):
-    return obj.type in {'MESH', 'POINTCLOUD'}
-
-
 def _new_uid() -> str:
     return uuid.uuid4().hex
 
@@ -57,7 +51,7 @@ class CrowdCacheCrowd(bpy.types.PropertyGroup):
     # A stable identity for the add-on's runtime caches: names change, pointers change across undo.
     uid: StringProperty(name="Identifier", options={'HIDDEN'})
     enabled: BoolProperty(name="Show", default=True, description="Draw this crowd in the viewport")
-    character: PointerProperty(name="Character", type=bpy.types.Object, poll=_is_armature,
+    character: PointerProperty(name="Character", type=bpy.types.Object, poll=is_armature,
                                description="The armature whose deforming meshes are drawn per agent")
     actions: CollectionProperty(type=CrowdCacheAction)
     active_action: IntProperty(name="Active Action", default=0, min=0)
@@ -76,7 +70,7 @@ class CrowdCacheCrowd(bpy.types.PropertyGroup):
     speed_randomness: FloatProperty(name="Speed Randomness", default=0.0, min=0.0, max=0.9,
                                     subtype='FACTOR',
                                     description="Playback speeds drawn from 1 - r to 1 + r")
-    point_object: PointerProperty(name="Points", type=bpy.types.Object, poll=_has_points,
+    point_object: PointerProperty(name="Points", type=bpy.types.Object, poll=has_points,
                                   description="Mesh or point cloud whose points (after modifiers) place the agents")
 
     cache_size: IntProperty(name="Cache Size", default=64, min=0, soft_max=1024,

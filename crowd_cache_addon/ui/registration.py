@@ -12,26 +12,20 @@ import bpy
 from . import draw_handler, handlers, ledger, operators, panels, props, state
 
 
-def _register_steps():
-    # Looked up at call time, so a test can make one step fail.
-    for cls in props.CLASSES:
-        yield lambda cls=cls: ledger.add_class(cls)
-    for owner, name, factory in props.POINTERS:
-        yield lambda owner=owner, name=name, factory=factory: ledger.add_property(owner, name, factory())
-    for cls in operators.CLASSES + panels.CLASSES:
-        yield lambda cls=cls: ledger.add_class(cls)
-    for list_name, function in handlers.APP_HANDLERS:
-        yield lambda list_name=list_name, function=function: ledger.add_app_handler(list_name, function)
-    yield lambda: ledger.add_draw_handler(bpy.types.SpaceView3D, draw_handler.crowd_cache_draw_callback,
-                                          'WINDOW', 'POST_VIEW')
-
-
 def register():
     if ledger.counts()["class"]:  # already registered
         return
     try:
-        for step in _register_steps():
-            step()
+        for cls in props.CLASSES:
+            ledger.add_class(cls)
+        for owner, name, factory in props.POINTERS:
+            ledger.add_property(owner, name, factory())
+        for cls in operators.CLASSES + panels.CLASSES:
+            ledger.add_class(cls)
+        for list_name, function in handlers.APP_HANDLERS:
+            ledger.add_app_handler(list_name, function)
+        ledger.add_draw_handler(bpy.types.SpaceView3D, draw_handler.crowd_cache_draw_callback,
+                                'WINDOW', 'POST_VIEW')
     except BaseException:
         unregister()
         raise
@@ -50,8 +44,7 @@ def _debug_state() -> dict:
     app_handler_functions = {function for _, function in handlers.APP_HANDLERS}
     return dict(
         ledger.counts(),
-        classes_in_blender=sum(1 for cls in ours if getattr(bpy.types, cls.__name__, None) is cls
-                               or cls.is_registered),
+        classes_in_blender=sum(1 for cls in ours if cls.is_registered),
         app_handlers_in_blender=sum(
             1 for list_name in {name for name, _ in handlers.APP_HANDLERS}
             for function in getattr(bpy.app.handlers, list_name) if function in app_handler_functions),

@@ -222,3 +222,20 @@ def test_redrawing_a_frame_does_not_bake_again(backend, synthetic):
     assert counting.calls["draw"] == 5
     assert np.array_equal(first, again)
     renderer.free()
+
+
+def test_a_crowd_that_grows_draws_as_a_fresh_renderer_would(backend, synthetic):
+    character, library = synthetic
+    table = library.table
+    renderer = CrowdRenderer(backend, character, library, 4)
+    small, large = scatter(table, 10, seed=1), scatter(table, 600, seed=2)  # 600: three rows
+    for crowd in (small, large):
+        camera = frame_crowd(crowd.transforms, character.bounds(), 1.0)
+        states = crowd.states_at(table, 0.3)
+        grown, _ = render_mode(renderer, library, states, crowd, camera, (64, 64), "skin")
+    fresh = CrowdRenderer(backend, character, library, 4)
+    expected, _ = render_mode(fresh, library, states, large, camera, (64, 64), "skin")
+    assert np.array_equal(grown, expected)
+    assert differing_fraction(grown, np.broadcast_to(grown[:1, :1], grown.shape)) > 0.05
+    renderer.free()
+    fresh.free()

@@ -1,5 +1,5 @@
 /* Every draw program's fragment stage: the agent's colour, lit. */
 void main()
 {
-  frag_colour = vec4(shade(v_colour, v_normal, gl_FrontFacing), 1.0);
+  frag_colour = vec4(framebuffer_colour(shade(v_colour, v_normal, gl_FrontFacing)), 1.0);
 }

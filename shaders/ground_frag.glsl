@@ -7,5 +7,5 @@ void main()
   float line = 1.0 - clamp(min(cell.x, cell.y), 0.0, 1.0);
   vec3 ground = u_ground_colour.rgb * (1.0 - 0.06 * line);
   vec3 lit = shade(ground, vec3(0.0, 0.0, 1.0), true);
-  frag_colour = vec4(mix(lit, u_background.rgb, fade), 1.0);
+  frag_colour = vec4(framebuffer_colour(mix(lit, u_background.rgb, fade)), 1.0);
 }

@@ -5,7 +5,7 @@ from the `Program` entries below (Blender through GPUShaderCreateInfo, moderngl 
 GLSL, see shader_source.py), so the two can never disagree about a name, a type or a binding.
 
 Types use Blender's create-info names: samplers FLOAT_2D, FLOAT_2D_ARRAY, UINT_2D; uniforms
-(push constants) INT, FLOAT, VEC4, MAT4; vertex inputs and varyings VEC3, VEC4; outputs VEC4,
+(push constants) BOOL, INT, FLOAT, VEC4, MAT4; vertex inputs and varyings VEC3, VEC4; outputs VEC4,
 UVEC4. Sampler bindings are the positions in `samplers`.
 
 Per-agent data lives in RGBA32F textures ROW_WIDTH texels wide, an entry of n texels at index i
@@ -74,6 +74,9 @@ _DRAW_UNIFORMS = (
     ("u_light", "VEC4"),  # xyz: unit direction towards the key light, world space
     ("u_colour_mode", "INT"),
     ("u_instance_offset", "INT"),  # first entry of u_instances this draw uses
+    # Blender's own name: Blender sets it when the framebuffer encodes sRGB itself (its viewport
+    # overlay); nothing sets it elsewhere, so it stays false.
+    ("srgbTarget", "BOOL"),
 )
 _DRAW_VARYINGS = (Varying("v_normal", "VEC3"), Varying("v_colour", "VEC3", "flat"))
 _DRAW_OUTPUTS = (("frag_colour", "VEC4"),)
@@ -125,7 +128,8 @@ PROGRAMS = {
             samplers=(),
             uniforms=(("u_view_projection", "MAT4"), ("u_light", "VEC4"),
                       ("u_ground_colour", "VEC4"), ("u_background", "VEC4"),
-                      ("u_ground_extent", "VEC4")),  # centre x, y, fade radius, unused
+                      ("u_ground_extent", "VEC4"),  # centre x, y, fade radius, unused
+                      ("srgbTarget", "BOOL")),
             inputs=(("a_position", "VEC3"),),
             varyings=(Varying("v_ground_position", "VEC3"),),
             outputs=_DRAW_OUTPUTS,

@@ -13,7 +13,7 @@ from ..paths import shaders_dir
 from .interface import DEFINES, Program
 
 GLSL_VERSION = "#version 430 core"
-GLSL_TYPES = {"INT": "int", "FLOAT": "float", "VEC3": "vec3", "VEC4": "vec4", "MAT4": "mat4",
+GLSL_TYPES = {"BOOL": "bool", "INT": "int", "FLOAT": "float", "VEC3": "vec3", "VEC4": "vec4", "MAT4": "mat4",
               "UVEC4": "uvec4"}
 SAMPLER_TYPES = {"FLOAT_2D": "sampler2D", "FLOAT_2D_ARRAY": "sampler2DArray",
                  "UINT_2D": "usampler2D"}

@@ -145,3 +145,27 @@ def test_bad_input_returns_one_line_and_restores_state(crowd_frame):
     for message in (reason, unknown, no_region, nothing):
         assert message and "\n" not in message
     assert "agents" in reason and "sideways" in unknown and "region" in no_region
+
+
+def _draw_into(gpu, colour_format, renderer, plan, crowd, camera) -> np.ndarray:
+    colour = gpu.types.GPUTexture((SIZE, SIZE), format=colour_format)
+    depth = gpu.types.GPUTexture((SIZE, SIZE), format="DEPTH_COMPONENT32F")
+    framebuffer = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=colour)
+    with framebuffer.bind():
+        gpu.state.viewport_set(0, 0, SIZE, SIZE)
+        framebuffer.clear(color=BACKGROUND, depth=1.0)  # black: the same bytes in both encodings
+        assert viewport.draw_crowd(renderer, plan, crowd, camera=camera) is None
+        return _pixels(gpu)
+
+
+def test_an_srgb_viewport_framebuffer_shows_the_same_colours(crowd_frame):
+    """Blender's viewport draws handlers into an sRGB framebuffer, which encodes on write: the
+    crowd must look the same there as in a plain RGBA8 picture."""
+    import gpu
+
+    renderer, plan, crowd, camera = crowd_frame
+    plain = _draw_into(gpu, "RGBA8", renderer, plan, crowd, camera)
+    srgb = _draw_into(gpu, "SRGB8_A8", renderer, plan, crowd, camera)
+    assert (plain[..., :3].max(axis=2) > 8).mean() > 0.02
+    difference = np.abs(plain.astype(np.int16) - srgb.astype(np.int16)).max(axis=2)
+    assert (difference > 2).mean() <= 0.001, f"max difference {difference.max()}"

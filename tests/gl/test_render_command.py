@@ -115,3 +115,14 @@ def test_blender_and_moderngl_backends_give_the_same_pictures(tmp_path):
         name = f"frame_{n:04d}.png"
         a, b = picture(tmp_path / "moderngl" / name), picture(tmp_path / "blender" / name)
         assert (np.abs(a - b).max(axis=2) > 2).mean() <= 0.001
+
+
+def test_png_writer_round_trips_exactly(tmp_path):
+    from crowd_cache_addon.render.png import write_png
+
+    rng = np.random.default_rng(0)
+    for channels in (3, 4):
+        image = rng.integers(0, 256, (7, 5, channels), dtype=np.uint8)
+        write_png(tmp_path / f"{channels}.png", image)
+        assert np.array_equal((plt.imread(tmp_path / f"{channels}.png") * 255).round(), image)
+    assert sorted(os.listdir(tmp_path)) == ["3.png", "4.png"]  # no partial files left

@@ -94,25 +94,26 @@ def blender_way(params: dict) -> dict:
         build_s = time.perf_counter() - start
         vertices = len(body.data.vertices)
         buffer = np.empty((count, vertices * 3), dtype=np.float32)
-        frame_set_ms, read_ms, moved = [], [], []
+        frame_set_ms, read_ms, cpu_ms, moved = [], [], [], []
         for f in range(frames):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             scene.frame_set(FIRST_FRAME + f)
             t1 = time.perf_counter()
             depsgraph = bpy.context.evaluated_depsgraph_get()
             for i, mesh in enumerate(meshes):
                 mesh.evaluated_get(depsgraph).data.vertices.foreach_get("co", buffer[i])
-            t2 = time.perf_counter()
+            t2, c2 = time.perf_counter(), time.process_time()
             if f >= params["warm"]:
                 frame_set_ms.append((t1 - t0) * 1e3)
                 read_ms.append((t2 - t1) * 1e3)
+                cpu_ms.append((c2 - c0) * 1e3)  # every thread of Blender's evaluation
             if f:
                 moved.append(float(np.abs(buffer[0] - previous).max()))
             previous = buffer[0].copy()
         total = [a + b for a, b in zip(frame_set_ms, read_ms)]
         out["agents"][str(count)] = {
             "build_s": build_s, "frame_set_ms": median(frame_set_ms), "readback_ms": median(read_ms),
-            "total_ms": median(total), "per_agent_ms": median(total) / count,
+            "total_ms": median(total), "per_agent_ms": median(total) / count, "cpu_ms": median(cpu_ms),
             "deforms": bool(max(moved, default=0.0) > 0.0),
             # Evaluated meshes are in the agent's own space, the character's space.
             "deviation_from_project_crowd": deviation(character, library, crowd, (frames - 1) / FPS,

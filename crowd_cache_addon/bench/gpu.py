@@ -4,7 +4,8 @@ comparison with Blender's own armature crowd.
 Every configuration keeps its own renderer, planner and frame counter, and the configurations of a
 section take turns (a few frames each, round after round), so load from other processes spreads
 over all of them instead of landing on one. A frame's time runs from the agent states to
-`finish()` (the GPU done). CPU time is planning plus the renderer's draw call without that wait;
+`finish()` (the GPU done); its CPU time (`frame_cpu_ms`) is the process's CPU time over the same
+span, every llvmpipe thread included, which other processes on the machine barely change. CPU time is planning plus the renderer's draw call without that wait;
 own CPU time is this thread's CPU time outside every backend call (draws, clears, uploads): on
 llvmpipe those run the GPU's work or wait for it, and its threads share the cores.
 """
@@ -63,7 +64,7 @@ class Run:
         return self.crowd.states_at(self.library.table, frame / FPS)
 
     def step(self, timed: bool):
-        start, start_cpu = time.perf_counter(), time.thread_time()
+        start, start_cpu, start_process = time.perf_counter(), time.thread_time(), time.process_time()
         states = self.states(self.frame)
         if self.planner is None:
             plan = reference_plan(self.library, states, self.mode)
@@ -79,10 +80,11 @@ class Run:
         own_cpu_ms = (time.thread_time() - start_cpu - self.backend.cpu_seconds) * 1e3
         self.backend.finish()
         frame_ms = (time.perf_counter() - start) * 1e3
+        frame_cpu_ms = (time.process_time() - start_process) * 1e3
         self.frame += 1
         if timed:
             s = plan.stats
-            self.samples.append({"frame_ms": frame_ms, "plan_ms": plan_ms, "draw_cpu_ms": timing.cpu_ms,
+            self.samples.append({"frame_ms": frame_ms, "frame_cpu_ms": frame_cpu_ms, "plan_ms": plan_ms, "draw_cpu_ms": timing.cpu_ms,
                                  "cpu_ms": plan_ms + timing.cpu_ms,
                                  "own_cpu_ms": own_cpu_ms, "driver_ms": driver_ms,
                                  "skin_ops": s.skin_ops,
@@ -91,8 +93,10 @@ class Run:
 
     def summary(self) -> dict:
         frame_ms = median(s["frame_ms"] for s in self.samples)
+        frame_cpu_ms = median(s["frame_cpu_ms"] for s in self.samples)
         out = {"mode": self.mode, "frames_timed": len(self.samples), "frame_ms": frame_ms,
-               "fps": ratio(1000.0, frame_ms)}
+               "fps": ratio(1000.0, frame_ms), "frame_cpu_ms": frame_cpu_ms,
+               "frames_per_cpu_second": ratio(1000.0, frame_cpu_ms)}
         for name in ("plan_ms", "draw_cpu_ms", "cpu_ms", "own_cpu_ms", "driver_ms"):
             out[name] = median(s[name] for s in self.samples)
         for name in ("skin_ops", "cache_updates", "skinned", "blended"):
@@ -170,25 +174,29 @@ def scalability(params: dict) -> dict:
     """Many agents: skinning everyone against caches of 64 and 128 slots (LRU, paper planner)."""
     character, library = load_figure4_character()
     backend = _backend()
-    size = tuple(params["resolution"])
+    out = {"agents": params["agents"], "vertices": character.vertex_count,
+           "triangles": int(len(character.triangles)), "gl": _gl_info(backend), "configurations": {}}
     try:
-        crowd, camera = _scene(character, library, params["agents"], size)
-        runs = {"skin": Run(backend, character, library, crowd, camera, size, "skin")}
-        for capacity in params["cache_sizes"]:
-            runs[f"cache {capacity}"] = Run(backend, character, library, crowd, camera, size, "cache", capacity)
-        measure(list(runs.values()), params["warm"], params["rounds"], params["frames_per_round"])
-        result = {"agents": params["agents"], "resolution": list(size), "vertices": character.vertex_count,
-                  "triangles": int(len(character.triangles)), "gl": _gl_info(backend),
-                  "runs": {name: run.summary() for name, run in runs.items()}}
-        for run in runs.values():
-            run.free()
+        for config, setup in params["configurations"].items():
+            size = tuple(setup["resolution"])
+            crowd, camera = _scene(character, library, params["agents"], size, setup["agent_scale"])
+            runs = {"skin": Run(backend, character, library, crowd, camera, size, "skin")}
+            for capacity in params["cache_sizes"]:
+                runs[f"cache {capacity}"] = Run(backend, character, library, crowd, camera, size, "cache", capacity)
+            measure(list(runs.values()), params["warm"], params["rounds"], params["frames_per_round"])
+            summaries = {name: run.summary() for name, run in runs.items()}
+            for run in runs.values():
+                run.free()
+            skin = summaries["skin"]
+            for r in summaries.values():
+                r["speedup_vs_skin"] = ratio(r["fps"], skin["fps"])
+                r["cpu_speedup_vs_skin"] = ratio(skin["frame_cpu_ms"], r["frame_cpu_ms"])
+                r["triangles_per_second"] = None if r["fps"] is None else r["fps"] * params["agents"] * out["triangles"]
+            out["configurations"][config] = {"resolution": list(size), "agent_scale": setup["agent_scale"],
+                                             "runs": summaries}
     finally:
         backend.close()
-    skin = result["runs"]["skin"]["fps"]
-    result["speedup_vs_skin"] = {name: ratio(r["fps"], skin) for name, r in result["runs"].items()}
-    result["triangles_per_second"] = {name: None if r["fps"] is None else r["fps"] * params["agents"] * result["triangles"]
-                                      for name, r in result["runs"].items()}
-    return result
+    return out
 
 
 def project_way(params: dict) -> dict:

@@ -37,9 +37,12 @@ def targets(sections: dict) -> list[dict]:
         # Judged only on the issue's own configuration; smaller profiles just report.
         judged = config == "vertex-bound" and figure4["agents"] == 1024 and warm["capacity"] == KEYS
         label = f"warm cache ({warm['capacity']} slots) vs"
-        add(f"{label} skinning, {config}", ratio(warm["fps"], ref["skin"]["fps"]), 2.5 if judged else None)
-        add(f"{label} baked, {config}", ratio(warm["fps"], ref["baked"]["fps"]), 0.95 if judged else None)
-        add(f"{label} static, {config}", ratio(warm["fps"], ref["static"]["fps"]), 0.9 if judged else None)
+        for mode, goal in (("skinning", 2.5), ("baked", 0.95), ("static", 0.9)):
+            other = ref["skin" if mode == "skinning" else mode]
+            goal = goal if judged else None
+            add(f"{label} {mode}, {config}, frame rate", ratio(warm["fps"], other["fps"]), goal)
+            add(f"{label} {mode}, {config}, CPU time", ratio(other["frame_cpu_ms"], warm["frame_cpu_ms"]), goal,
+                note="process CPU time per frame, llvmpipe's threads included: robust to other load")
     blender, project = _result(sections, "blender_way"), _result(sections, "project_way")
     if blender and project:
         full = project["configurations"].get("full-frame") or next(iter(project["configurations"].values()))
@@ -50,6 +53,8 @@ def targets(sections: dict) -> list[dict]:
             add(f"Blender's frame_set + read-back / this project's own CPU time, {n} agents",
                 ratio(b, p["own_cpu_ms"]), 50.0 if n == "1024" else None,
                 note="own CPU: agent states, planning, per-frame lists; no driver call")
+            add(f"Blender's CPU time (all threads) / this project's own CPU time, {n} agents",
+                ratio(blender["agents"][n].get("cpu_ms"), p["own_cpu_ms"]))
             add(f"Blender's frame_set + read-back / this project's CPU time with driver calls, {n} agents",
                 ratio(b, p["cpu_ms"]), note="on llvmpipe the driver calls run the vertex stage")
             for config, data in project["configurations"].items():
@@ -93,17 +98,21 @@ def plots(sections: dict, out: str) -> list[str]:
     figure4 = _result(sections, "figure4")
     if figure4:
         configs = figure4["configurations"]
-        fig, axes = plt.subplots(1, len(configs), figsize=(6 * len(configs), 4.4), squeeze=False)
-        for ax, (config, data) in zip(axes[0], configs.items()):
-            for name, runs in data["curves"].items():
-                ax.plot([r["capacity"] for r in runs], [r["fps"] for r in runs], marker="o", ms=4, label=name)
-            for mode, run in data["reference"].items():
-                colour, style = REFERENCE_STYLE[mode]
-                ax.axhline(run["fps"], color=colour, ls=style, label=f"{mode} ({run['fps']:.2f} fps)")
+        fig, axes = plt.subplots(2, len(configs), figsize=(6 * len(configs), 8.4), squeeze=False)
+        for column, (config, data) in enumerate(configs.items()):
             width, height = data["resolution"]
-            ax.set(title=f"{config}, {width}x{height}, {figure4['agents']} agents",
-                   xlabel="cache size (keyframe meshes)", ylabel="frames per second")
-            ax.legend(fontsize=8)
+            for row, (key, unit) in enumerate((("fps", "frames per second (wall clock)"),
+                                               ("frames_per_cpu_second", "frames per CPU second"))):
+                ax = axes[row][column]
+                for name, runs in data["curves"].items():
+                    ax.plot([r["capacity"] for r in runs], [r[key] for r in runs], marker="o", ms=4, label=name)
+                for mode, run in data["reference"].items():
+                    colour, style = REFERENCE_STYLE[mode]
+                    ax.axhline(run[key], color=colour, ls=style, label=f"{mode} ({run[key]:.2f})")
+                ax.set(title=f"{config}, {width}x{height}, {figure4['agents']} agents",
+                       xlabel="cache size (keyframe meshes)", ylabel=unit)
+                ax.set_ylim(bottom=0)
+                ax.legend(fontsize=7, loc="lower right", ncol=2)
         _save(fig, out, "bench_figure4.png", written)
         plt.close(fig)
     skin = _result(sections, "skin_ops")
@@ -122,17 +131,19 @@ def plots(sections: dict, out: str) -> list[str]:
         plt.close(fig)
     scal = _result(sections, "scalability")
     if scal:
-        names = list(scal["runs"])
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-        axes[0].bar(names, [scal["runs"][n]["fps"] for n in names], color="tab:blue")
-        axes[0].set(title=f"{scal['agents']:,} agents, {scal['vertices']:,} vertices", ylabel="frames per second")
-        x = range(len(names))
-        axes[1].bar([i - 0.2 for i in x], [scal["speedup_vs_skin"][n] for n in names], 0.4, label="this project")
-        paper = [ratio(PAPER_SCALABILITY_FPS.get(n), PAPER_SCALABILITY_FPS["skin"]) for n in names]
-        axes[1].bar([i + 0.2 for i in x], [p or 0 for p in paper], 0.4, label="paper (8800 GTX)")
-        axes[1].set_xticks(list(x), names)
-        axes[1].set(title="speed-up over skinning every agent", ylabel="x")
-        axes[1].legend(fontsize=8)
+        configs = scal["configurations"]
+        fig, axes = plt.subplots(1, len(configs), figsize=(5.5 * len(configs), 4), squeeze=False)
+        for ax, (config, data) in zip(axes[0], configs.items()):
+            names = list(data["runs"])
+            x = range(len(names))
+            paper = [ratio(PAPER_SCALABILITY_FPS.get(n), PAPER_SCALABILITY_FPS["skin"]) or 0 for n in names]
+            for offset, values, label in ((-0.27, [data["runs"][n]["speedup_vs_skin"] for n in names], "frame rate"),
+                                          (0.0, [data["runs"][n]["cpu_speedup_vs_skin"] for n in names], "CPU time"),
+                                          (0.27, paper, "paper (GeForce 8800 GTX)")):
+                ax.bar([i + offset for i in x], values, 0.27, label=label)
+            ax.set_xticks(list(x), names)
+            ax.set(title=f"{scal['agents']:,} agents, {config}", ylabel="speed-up over skinning every agent")
+            ax.legend(fontsize=8)
         _save(fig, out, "bench_scalability.png", written)
         plt.close(fig)
     blender, project = _result(sections, "blender_way"), _result(sections, "project_way")
@@ -154,6 +165,8 @@ def plots(sections: dict, out: str) -> list[str]:
                 ax.plot([int(n) for n in p], [rows[n][key] for n in p], style, color="tab:blue", label=label)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.set_xticks([int(n) for n in b], b)
+        ax.minorticks_off()
         ax.set(title="per-frame time against Blender's armature crowd", xlabel="agents", ylabel="ms per frame")
         ax.legend(fontsize=8)
         _save(fig, out, "bench_blender.png", written)
@@ -208,12 +221,15 @@ def tables(results: dict) -> str:
         for config, data in figure4["configurations"].items():
             names = list(data["curves"])
             sizes = [r["capacity"] for r in next(iter(data["curves"].values()))]
-            rows = [[s] + [_fmt(data["curves"][n][i]["fps"]) for n in names]
+            def cell(run):
+                return f"{_fmt(run['fps'])} / {_fmt(run['frame_cpu_ms'], 0)}"
+            rows = [[s] + [cell(data["curves"][n][i]) for n in names]
                     + [_fmt(data["curves"][names[0]][i]["skin_ops"], 0)] for i, s in enumerate(sizes)]
-            rows += [[mode, *([_fmt(run["fps"])] * len(names)), _fmt(run["skin_ops"], 0)]
+            rows += [[mode, cell(run), *([""] * (len(names) - 1)), _fmt(run["skin_ops"], 0)]
                      for mode, run in data["reference"].items()]
             w, h = data["resolution"]
-            parts.append(f"## Figure 4, {config} ({w}x{h}, {figure4['agents']} agents): frames per second\n"
+            parts.append(f"## Figure 4, {config} ({w}x{h}, {figure4['agents']} agents): "
+                         "frames per second / CPU ms per frame\n"
                          + markdown(["cache size", *names, f"skin ops ({names[0]})"], rows))
     skin = _result(sections, "skin_ops")
     if skin:
@@ -226,13 +242,15 @@ def tables(results: dict) -> str:
                          + markdown(["cache size", *names], rows))
     scal = _result(sections, "scalability")
     if scal:
-        rows = [[n, _fmt(r["fps"], 3), _fmt(r["frame_ms"], 0), _fmt(scal["speedup_vs_skin"][n]),
-                 _fmt(PAPER_SCALABILITY_FPS.get(n), 0),
-                 _fmt(ratio(PAPER_SCALABILITY_FPS.get(n), PAPER_SCALABILITY_FPS["skin"]))]
-                for n, r in scal["runs"].items()]
-        w, h = scal["resolution"]
-        parts.append(f"## Scalability: {scal['agents']:,} agents of {scal['vertices']:,} vertices, {w}x{h}\n"
-                     + markdown(["run", "fps", "ms/frame", "x skin", "paper fps", "paper x skin"], rows))
+        for config, data in scal["configurations"].items():
+            rows = [[n, _fmt(r["fps"], 3), _fmt(r["frame_ms"], 0), _fmt(r["frame_cpu_ms"], 0),
+                     _fmt(r["speedup_vs_skin"]), _fmt(r["cpu_speedup_vs_skin"]), _fmt(PAPER_SCALABILITY_FPS.get(n), 0),
+                     _fmt(ratio(PAPER_SCALABILITY_FPS.get(n), PAPER_SCALABILITY_FPS["skin"]))]
+                    for n, r in data["runs"].items()]
+            w, h = data["resolution"]
+            parts.append(f"## Scalability, {config}: {scal['agents']:,} agents of {scal['vertices']:,} vertices, {w}x{h}\n"
+                         + markdown(["run", "fps", "ms/frame", "CPU ms/frame", "x skin (fps)", "x skin (CPU)",
+                                     "paper fps", "paper x skin"], rows))
     blender, project = _result(sections, "blender_way"), _result(sections, "project_way")
     if blender or project:
         b_rows = (blender or {}).get("agents", {})
@@ -242,10 +260,12 @@ def tables(results: dict) -> str:
         for n in sorted(set(b_rows) | set(full) | set(vertex), key=int):
             b, p, v = b_rows.get(n, {}), full.get(n, {}), vertex.get(n, {})
             rows.append([n, _fmt(b.get("frame_set_ms"), 1), _fmt(b.get("readback_ms"), 1), _fmt(b.get("total_ms"), 1),
+                         _fmt(b.get("cpu_ms"), 1),
                          _fmt(p.get("own_cpu_ms")), _fmt(p.get("cpu_ms"), 1), _fmt(v.get("frame_ms"), 1),
                          _fmt(p.get("frame_ms"), 1), _fmt(ratio(b.get("total_ms"), p.get("own_cpu_ms")), 0)])
         parts.append("## Blender's own way vs this project (ms per frame, medians)\n" + markdown(
-            ["agents", "Blender frame_set", "Blender read-back", "Blender total", "project own CPU",
+            ["agents", "Blender frame_set", "Blender read-back", "Blender total", "Blender CPU (all threads)",
+             "project own CPU",
              "project CPU + driver calls", "project frame, vertex-bound", "project frame, full-frame",
              "Blender total / own CPU"], rows))
     memory = _result(sections, "memory")

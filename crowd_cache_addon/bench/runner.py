@@ -18,7 +18,6 @@ from .common import CACHE_SIZES, CURVES, FIGURE4_KEYS
 # The renderer's own two set-ups: full frame, and the same with agents shrunk below a pixel.
 SETUPS = {name: {"resolution": list(c["resolution"]), "agent_scale": c["agent_scale"]}
           for name, c in CONFIGURATIONS.items()}
-FULL_FRAME = SETUPS["full-frame"]["resolution"]
 KEYS = sum(FIGURE4_KEYS.values())
 
 
@@ -35,7 +34,7 @@ def profile(name: str) -> dict:
                         "warm": 2, "rounds": 8, "frames_per_round": 1},
         "figure4": {"agents": 1024, "configurations": SETUPS, "cache_sizes": CACHE_SIZES,
                     "curves": CURVES, "warm": 2, "rounds": 8, "frames_per_round": 1},
-        "scalability": {"agents": 10000, "resolution": FULL_FRAME, "cache_sizes": [64, 128],
+        "scalability": {"agents": 10000, "configurations": SETUPS, "cache_sizes": [64, 128],
                         "warm": 2, "rounds": 4, "frames_per_round": 1},
     }
     if name == "full":
@@ -58,7 +57,7 @@ def profile(name: str) -> dict:
              "full-frame": {"resolution": [32, 32], "agent_scale": 1.0}}
     tiny["project_way"].update(agents=[4], configurations=small, rounds=1)
     tiny["figure4"].update(agents=16, configurations=small, cache_sizes=[0, 8], curves=CURVES[:1], rounds=1)
-    tiny["scalability"].update(agents=32, resolution=[32, 32], cache_sizes=[8, 16])
+    tiny["scalability"].update(agents=32, configurations=small, cache_sizes=[8, 16])
     return tiny
 
 

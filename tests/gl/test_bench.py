@@ -35,7 +35,8 @@ def test_tiny_bench_writes_results(tmp_path):
         assert all(curve[0]["skin_ops"] == 32 for curve in crowd["curves"].values())
     assert sections["memory"]["paper_case"]["mib"] == 128 * 2100 * 16 / 2**20
     assert all(r["deforms"] for r in sections["blender_way"]["agents"].values())
-    assert set(sections["scalability"]["runs"]) == {"skin", "cache 8", "cache 16"}
+    for config in sections["scalability"]["configurations"].values():
+        assert set(config["runs"]) == {"skin", "cache 8", "cache 16"}
     assert sections["planner"]["agents"]["100"]["paper"]["plan_ms_median"] > 0
 
     assert {t["name"].split(",")[0] for t in results["targets"]} >= {"warm cache (8 slots) vs skinning"}

@@ -5,7 +5,7 @@ from crowd_cache_addon.bench import report, runner
 
 
 def _run(fps, capacity=None, skin_ops=0.0):
-    run = {"fps": fps, "frame_ms": 1000.0 / fps, "skin_ops": skin_ops}
+    run = {"fps": fps, "frame_ms": 1000.0 / fps, "frame_cpu_ms": 800.0 / fps, "skin_ops": skin_ops}
     if capacity is not None:
         run["capacity"] = capacity
     return run
@@ -21,11 +21,13 @@ def _figure4(agents):
 def test_targets_judged_on_the_issue_configuration_only():
     full = report.targets({"figure4": {"result": _figure4(1024)}})
     judged = {t["name"]: t for t in full if t["target"] is not None}
-    assert set(judged) == {f"warm cache (117 slots) vs {m}, vertex-bound" for m in ("skinning", "baked", "static")}
-    assert judged["warm cache (117 slots) vs skinning, vertex-bound"]["measured"] == 8.5 / 4.0
-    assert judged["warm cache (117 slots) vs skinning, vertex-bound"]["met"] is False  # 2.125 < 2.5
-    assert judged["warm cache (117 slots) vs baked, vertex-bound"]["met"] is False  # 0.944 < 0.95
-    assert judged["warm cache (117 slots) vs static, vertex-bound"]["met"] is False  # 0.85 < 0.9
+    assert set(judged) == {f"warm cache (117 slots) vs {m}, vertex-bound, {how}"
+                           for m in ("skinning", "baked", "static") for how in ("frame rate", "CPU time")}
+    for how in ("frame rate", "CPU time"):
+        skinning = judged[f"warm cache (117 slots) vs skinning, vertex-bound, {how}"]
+        assert abs(skinning["measured"] - 8.5 / 4.0) < 1e-12 and skinning["met"] is False  # 2.125 < 2.5
+        assert judged[f"warm cache (117 slots) vs baked, vertex-bound, {how}"]["met"] is False  # 0.944 < 0.95
+        assert judged[f"warm cache (117 slots) vs static, vertex-bound, {how}"]["met"] is False  # 0.85 < 0.9
     small = report.targets({"figure4": {"result": _figure4(256)}})
     assert all(t["target"] is None and t["met"] is None for t in small)
 

@@ -1,47 +1,50 @@
-"""`demo`: render the built-in demo crowd (no shared assets needed) and print a summary table.
+"""`demo`: render the built-in demo crowd (1,024 agents, 48 frames, cache 64, LRU) and print a
+summary table of what the keyframe cache saved. It is `render demo` with those settings."""
 
-1,024 agents of the generated demo character, 48 frames, a 64-slot LRU cache, coloured by action,
-written to out/demo/ (frame PNGs and stats.json). The table sets the cache's skinning operations
-against skinning every agent every frame, the cost without a cache.
-"""
-
-import sys
+from .render import parse_resolution
 
 
 def add_arguments(parser):
     parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    parser.add_argument("--agents", type=int, default=1024, help="number of agents (default 1024)")
-    parser.add_argument("--frames", type=int, default=48, help="frames to render (default 48)")
     parser.add_argument("--backend", default="moderngl", help="moderngl or blender (default moderngl)")
+    parser.add_argument("--resolution", default="960x540", help="WIDTHxHEIGHT (default 960x540)")
+    parser.add_argument("--view", default="eye", help="camera: eye, above or top (default eye)")
+
+
+def _row(label, frames, name=None):
+    def total(key):
+        return sum(f[key] for f in frames)
+
+    def median(key):
+        values = sorted(f[key] for f in frames if f[key] is not None)
+        return f"{values[len(values) // 2]:.2f}" if values else "n/a"
+
+    hits, misses = total("hits"), total("misses")
+    hit_rate = hits / (hits + misses) if hits + misses else 1.0
+    return (f"{label:<22}{total('cache_updates'):>7}{total('blended'):>9}{total('skinned'):>9}"
+            f"{total('skin_ops'):>10}{hit_rate:>9.0%}{median('cpu_ms'):>9}{median('gpu_ms'):>10}")
 
 
 def run(args) -> int:
+    import sys
+
     from .. import api
 
-    stats = api.render_frames("demo", args.out, backend=args.backend, agents=args.agents,
-                              frames=(1, args.frames), cache_size=64, policy="lru", colour="action",
+    stats = api.render_frames("demo", args.out, backend=args.backend, agents=1024, frames=(1, 48),
+                              cache_size=64, policy="lru", planner="paper", mode="cache",
+                              resolution=parse_resolution(args.resolution), view=args.view,
                               progress=sys.stderr)
-    s = stats["summary"]
-    frames, agents = s["frames"], stats["agents"]
-    without_cache = frames * agents
-    rows = [
-        ("frames x agents", f"{frames} x {agents}"),
-        ("cache", f"{stats['cache']['size']} slots, {stats['policy']}, {stats['planner']} planner"),
-        ("bakes (cache updates)", f"{s['cache_updates']}"),
-        ("agents blended / skinned", f"{s['blended']} / {s['skinned']}"),
-        ("skinning operations", f"{s['skin_ops']} (skinning everyone: {without_cache}, "
-                                f"{without_cache / max(s['skin_ops'], 1):.1f}x more)"),
-        ("median planner ms / frame", _ms(s.get("median_plan_ms"))),
-        ("median CPU ms / frame", _ms(s.get("median_cpu_ms"))),
-        ("median GPU ms / frame", _ms(s.get("median_gpu_ms"))),
-        ("pictures", f"{args.out}/frame_0001.png .. frame_{args.frames:04d}.png, {args.out}/stats.json"),
-    ]
-    width = max(len(name) for name, _ in rows)
-    print(f"\nCrowd Cache demo ({stats['backend']} backend)")
-    for name, value in rows:
-        print(f"  {name:<{width}}  {value}")
+    frames = stats["per_frame"]
+    print(f"Crowd Cache demo: {stats['agents']} agents of {stats['character']['vertices']} vertices, "
+          f"48 frames, cache of 64 keyframes ({stats['cache']['bytes'] / 2**20:.2f} MiB), LRU, "
+          f"{stats['backend']} -> {args.out}/frame_NNNN.png")
+    print(f"{'':<22}{'baked':>7}{'blended':>9}{'skinned':>9}{'skin ops':>10}{'hits':>9}"
+          f"{'cpu ms':>9}{'gpu ms':>10}")
+    print(_row("frame 1 (cold cache)", frames[:1]))
+    print(_row("frames 2-48", frames[1:]))
+    print(_row("all frames", frames))
+    everyone = stats["agents"] * len(frames)
+    used = sum(f["skin_ops"] for f in frames)
+    print(f"Skinning every agent: {everyone} skin ops; with the cache: {used} "
+          f"({everyone / max(used, 1):.1f}x fewer). Times: medians; cpu = planning + uploads.")
     return 0
-
-
-def _ms(value) -> str:
-    return "n/a" if value is None else f"{value:.2f}"

@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.requirements-installed
 BLENDER ?= blender
 PYTEST := $(PY) -m pytest -q -p no:cacheprovider
 
-.PHONY: env demo build test test-unit test-gl test-bpy test-blender test-matrix clean
+.PHONY: env demo build pictures test test-unit test-gl test-bpy test-blender test-matrix clean
 
 env: $(STAMP)
 
@@ -26,6 +26,10 @@ demo: $(STAMP)
 # dist/crowd_cache-<version>.zip through Blender's own extension builder, validated.
 build: $(STAMP)
 	$(PY) tools/build_extension.py --output-dir dist
+
+# docs/images/crowd_*.png, drawn headless through the add-on's own draw function.
+pictures: $(STAMP)
+	$(PY) tools/doc_pictures.py
 
 # Separate processes: moderngl's standalone context and Blender's gpu module must not share one.
 test: $(STAMP)

@@ -109,16 +109,18 @@ def _transform_normals(matrix: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return n / np.where(length > 0, length, 1.0)
 
 
-def _raw_weights(ob, bone_index: dict, deforming: set) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(vertex, bone, weight) triplets of the groups the Armature modifier uses."""
+def _raw_weights(ob, bone_index: dict, deforming: set):
+    """(vertex, bone, weight) of the positive weights in the groups the Armature modifier uses,
+    and how many vertices had a NaN or infinite weight there (left out)."""
     group_bone = {g.index: bone_index[g.name] for g in ob.vertex_groups
                   if g.name in bone_index and g.name in deforming}
     rows = [(v.index, group_bone[g.group], g.weight) for v in ob.data.vertices for g in v.groups
-            if g.group in group_bone and g.weight > 0.0]  # once per character, not per frame
-    if not rows:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
-    a = np.array(rows)
-    return a[:, 0].astype(np.int64), a[:, 1].astype(np.int64), a[:, 2]
+            if g.group in group_bone]  # once per character, not per frame
+    a = np.array(rows, dtype=np.float64).reshape(-1, 3)
+    finite = np.isfinite(a[:, 2])
+    non_finite = len(np.unique(a[~finite, 0]))
+    a = a[finite & (a[:, 2] > 0.0)]
+    return a[:, 0].astype(np.int64), a[:, 1].astype(np.int64), a[:, 2], non_finite
 
 
 def top_influences(count: int, bones: int, vertex, bone, weight, fallback_bone: int):
@@ -168,6 +170,15 @@ class Rig:
             raise CharacterError(f"armature '{armature.name}': deforms no mesh (no Armature "
                                  "modifier points at it and no mesh is parented to a bone)")
         self.world0 = np.array(armature.matrix_world, dtype=np.float64)
+        scale = np.linalg.norm(self.world0[:3, :3], axis=0)
+        if scale.min() <= 1e-8 * max(scale.max(), 1e-30):
+            raise CharacterError(f"armature '{armature.name}': its world scale "
+                                 f"({', '.join(f'{x:g}' for x in scale)}) is zero on an axis")
+        self.scale_warning = None
+        if scale.max() > scale.min() * (1 + 1e-4):
+            self.scale_warning = (f"armature '{armature.name}': non-uniform world scale "
+                                  f"({', '.join(f'{x:.3g}' for x in scale)}); shading normals "
+                                  "are approximate")
         self.inverse_bind = np.linalg.inv(self.world0 @ self.rest)  # R_b^-1 A(0)^-1
         self.parts: list[Part] = []
         self._meshes = meshes
@@ -185,8 +196,15 @@ class Rig:
         if bone is not None:  # rigid part: all of it follows its bone
             indices[:, 0], kept[:, 0] = self.bone_index[bone], 1.0
             return indices, kept
-        v, bi, w = _raw_weights(ob, self.bone_index, deforming)
+        v, bi, w, non_finite = _raw_weights(ob, self.bone_index, deforming)
         indices, kept, r = top_influences(count, len(self.bone_names), v, bi, w, self.root)
+        if non_finite:
+            warnings.append(f"mesh '{ob.name}': {non_finite} vertices have NaN or infinite bone "
+                            "weights; those weights are left out")
+        if ob.vertex_groups and not any(g.name in deforming for g in ob.vertex_groups):
+            warnings.append(f"mesh '{ob.name}': none of its vertex groups "
+                            f"({', '.join(g.name for g in ob.vertex_groups)}) names a deforming "
+                            f"bone of armature '{self.armature.name}'")
         if r.vertices_unweighted:
             warnings.append(f"mesh '{ob.name}': {r.vertices_unweighted} of {count} vertices have no "
                             f"bone weight; bound to root bone '{self.bone_names[self.root]}'")
@@ -213,8 +231,9 @@ class Rig:
                 raise CharacterError(f"mesh '{ob.name}': is in edit mode; leave it to read the mesh")
             mesh.calc_loop_triangles()
             count = len(mesh.vertices)
-            if count == 0:
-                warnings.append(f"mesh '{ob.name}': has no vertices, left out")
+            if count == 0 or len(mesh.polygons) == 0:
+                warnings.append(f"mesh '{ob.name}': has no {'faces' if count else 'vertices'}, "
+                                "left out")
                 continue
             world = np.array(ob.matrix_world, dtype=np.float64)
             if bone is not None:  # rigid: undo the bone's current pose so S_b(0) puts it back
@@ -228,7 +247,10 @@ class Rig:
             self.parts.append(Part(ob, start, count, bone))
             start += count
         if not self.parts:
-            raise CharacterError(f"armature '{self.armature.name}': its meshes have no vertices")
+            raise CharacterError(f"armature '{self.armature.name}': nothing to draw "
+                                 f"({'; '.join(warnings)})")
+        if self.scale_warning:
+            warnings.append(self.scale_warning)
         keyed = [ob.name for ob, _ in self._meshes if ob.data.shape_keys is not None
                  and len(ob.data.shape_keys.key_blocks) > 1]
         if keyed:

@@ -83,9 +83,14 @@ def _keyframe_points(action, slot) -> int:
 
 def keyframe_times(action, slot, rate: float, fps: float) -> Sampling:
     """Regular sample frames over the action's frame range, the last one on its end."""
+    points = _keyframe_points(action, slot)
+    if points == 0:
+        through = f" in slot '{slot.identifier}'" if slot is not None else ""
+        raise CharacterError(f"action '{action.name}': has no keyframes{through}, "
+                             "nothing to animate")
     start, end = (float(x) for x in action.frame_range)
     if not end > start:
-        if _keyframe_points(action, slot) <= 1:
+        if points == 1:
             raise CharacterError(f"action '{action.name}': only one keyframe (frame {start:g}), "
                                  "nothing to animate")
         raise CharacterError(f"action '{action.name}': zero length (frame range {start:g} to {end:g})")

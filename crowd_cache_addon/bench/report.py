@@ -89,7 +89,9 @@ def _save(fig, out, name, written):
     written.append(name)
 
 
-REFERENCE_STYLE = {"static": ("0.35", ":"), "baked": ("tab:green", "--"), "skin": ("tab:red", "--")}
+REFERENCE_STYLE = {"static": ("black", ":"), "baked": ("tab:brown", "--"), "skin": ("tab:red", "--")}
+CURVE_COLOURS = {"lru": "tab:blue", "nfu": "tab:orange", "clock": "tab:green", "opt": "tab:purple",
+                 "coherent (lru)": "tab:cyan"}
 
 
 def plots(sections: dict, out: str) -> list[str]:
@@ -105,7 +107,8 @@ def plots(sections: dict, out: str) -> list[str]:
                                                ("frames_per_cpu_second", "frames per CPU second"))):
                 ax = axes[row][column]
                 for name, runs in data["curves"].items():
-                    ax.plot([r["capacity"] for r in runs], [r[key] for r in runs], marker="o", ms=4, label=name)
+                    ax.plot([r["capacity"] for r in runs], [r[key] for r in runs], marker="o", ms=4, label=name,
+                            color=CURVE_COLOURS.get(name))
                 for mode, run in data["reference"].items():
                     colour, style = REFERENCE_STYLE[mode]
                     ax.axhline(run[key], color=colour, ls=style, label=f"{mode} ({run[key]:.2f})")
@@ -122,7 +125,7 @@ def plots(sections: dict, out: str) -> list[str]:
         for ax, (crowd, data) in zip(axes[0], crowds.items()):
             for i, (name, values) in enumerate(data["curves"].items()):
                 ax.plot(skin["cache_sizes"], [v["skin_ops"] for v in values], marker="o", ms=4,
-                        ls=("-", "--", "-.", ":", "-")[i % 5], label=name)
+                        ls=("-", "--", "-.", ":", "-")[i % 5], label=name, color=CURVE_COLOURS.get(name))
             ax.set_yscale("symlog", linthresh=10)
             ax.set(title=f"{crowd} crowd ({data['groups']} distinct action/offset groups)",
                    xlabel="cache size (keyframe meshes)", ylabel="skinning operations per frame")

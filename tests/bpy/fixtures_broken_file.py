@@ -1,4 +1,4 @@
-"""One .blend holding a good character beside thirteen broken ones (issue 7, "Bad input file").
+"""One .blend holding a good character beside fifteen broken or odd ones (issue 7, "Bad input").
 
 Run as a script to write it: `python tests/bpy/fixtures_broken_file.py OUT.blend`; tests call
 `build(path)`. Every character is an armature named after its problem, standing at its own place
@@ -24,6 +24,7 @@ BROKEN = {
     "NaNWeights": "the top vertices' weights are NaN",
     "OtherGroups": "only vertex groups that name no bone",
     "ScaledParent": "the armature's parent is scaled (1, 3, 0.5)",
+    "ZeroScale": "the armature's parent is scaled (1, 1, 0)",
     "OneKey": "its action has one keyframe, at frame -5",
     "LongNegative": "its action has 250 keyframes, from frame -120",
     "NLAMuted": "no active action; two actions on muted NLA tracks",
@@ -105,10 +106,11 @@ def _character(name, offset):
         body.vertex_groups.clear()
         for group_name in ("Left", "Right"):
             body.vertex_groups.new(name=group_name).add(list(range(24)), 1.0, "REPLACE")
-    elif name == "ScaledParent":
+    elif name in ("ScaledParent", "ZeroScale"):
         parent = bpy.data.objects.new(f"{name}_parent", None)
         bpy.context.scene.collection.objects.link(parent)
-        parent.location, parent.scale = offset, (1.0, 3.0, 0.5)
+        parent.location = offset
+        parent.scale = (1.0, 3.0, 0.5) if name == "ScaledParent" else (1.0, 1.0, 0.0)
         arm.location = (0.0, 0.0, 0.0)
         arm.parent = parent
     elif name == "OneKey":

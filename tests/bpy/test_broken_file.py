@@ -23,6 +23,7 @@ FATAL = {  # armature: words of its one-line error
     "OneKey": ["action 'OneKey_action'", "only one keyframe", "frame -5"],
     "EmptySlot": ["action 'EmptySlot_action'", "has no keyframes"],
     "NoFaces": ["armature 'NoFaces'", "mesh 'NoFaces_body'", "has no faces"],
+    "ZeroScale": ["armature 'ZeroScale'", "world scale (1, 1, 0)", "zero on an axis"],
 }
 WARNED = {  # extracted, with a warning holding these words
     "Unweighted": ["mesh 'Unweighted_body'", "24 of 24 vertices have no bone weight"],

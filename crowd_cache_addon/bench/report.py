@@ -142,7 +142,7 @@ def plots(sections: dict, out: str) -> list[str]:
             paper = [ratio(PAPER_SCALABILITY_FPS.get(n), PAPER_SCALABILITY_FPS["skin"]) or 0 for n in names]
             for offset, values, label in ((-0.27, [data["runs"][n]["speedup_vs_skin"] for n in names], "frame rate"),
                                           (0.0, [data["runs"][n]["cpu_speedup_vs_skin"] for n in names], "CPU time"),
-                                          (0.27, paper, "paper (GeForce 8800 GTX)")):
+                                          (0.27, paper, "paper: 8800 GTX, 5 / 8 / 10 fps")):
                 ax.bar([i + offset for i in x], values, 0.27, label=label)
             ax.set_xticks(list(x), names)
             ax.set(title=f"{scal['agents']:,} agents, {config}", ylabel="speed-up over skinning every agent")

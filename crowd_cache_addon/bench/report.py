@@ -234,6 +234,14 @@ def tables(results: dict) -> str:
             parts.append(f"## Figure 4, {config} ({w}x{h}, {figure4['agents']} agents): "
                          "frames per second / CPU ms per frame\n"
                          + markdown(["cache size", *names, f"skin ops ({names[0]})"], rows))
+        vertices = figure4["character"]["vertices"]
+        rows = []
+        for config, data in figure4["configurations"].items():
+            runs = {**data["reference"], f"cache {warm_run(data)['capacity']} (warm)": warm_run(data)}
+            rows.append([config] + [_fmt(r["frame_cpu_ms"] * 1e6 / (figure4["agents"] * vertices), 0)
+                                    for r in runs.values()])
+        parts.append(f"## CPU ns per agent vertex ({figure4['agents']} agents x {vertices:,} vertices, "
+                     "process CPU time per frame)\n" + markdown(["set-up", *runs], rows))
     skin = _result(sections, "skin_ops")
     if skin:
         for crowd, data in skin["crowds"].items():

@@ -169,3 +169,16 @@ def test_an_srgb_viewport_framebuffer_shows_the_same_colours(crowd_frame):
     assert (plain[..., :3].max(axis=2) > 8).mean() > 0.02
     difference = np.abs(plain.astype(np.int16) - srgb.astype(np.int16)).max(axis=2)
     assert (difference > 2).mean() <= 0.001, f"max difference {difference.max()}"
+
+
+def test_region_camera_takes_the_regions_matrices_as_blender_multiplies_them():
+    import types
+
+    from mathutils import Matrix
+
+    view = Matrix.Translation((1.0, -2.0, -10.0)) @ Matrix.Rotation(0.3, 4, "X")
+    window = Matrix(((1.5, 0, 0, 0), (0, 2.0, 0, 0), (0, 0, -1.01, -0.2), (0, 0, -1, 0)))
+    region_data = types.SimpleNamespace(view_matrix=view, window_matrix=window,
+                                        perspective_matrix=window @ view)
+    camera = viewport.region_camera(region_data)
+    assert np.allclose(camera.view_projection, np.array(region_data.perspective_matrix), atol=1e-6)

@@ -7,6 +7,8 @@ import tempfile
 
 import pytest
 
+from stderr_guard import pytest_runtest_makereport  # noqa: F401  (fails tests on a Traceback)
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 ASSETS = ROOT.parent / "shared" / "assets"
 if str(ROOT) not in sys.path:

@@ -1,0 +1,179 @@
+"""200 random edits, each followed at random by an undo, an undo and a redo, or two undos and a
+redo, through Blender's own memfile undo.
+
+The bpy module has one window and background mode, and there bpy.ops.ed.undo_push / undo / redo
+work without any context override (the first undo step needs two pushes). After every edit and
+every undo or redo the draw function runs (planning, and drawing offscreen on the GPU), then the
+rebuild timer's work, then the draw again: it must never fail, no runtime may hold Blender data,
+and every undo or redo must bring back exactly the file state that was pushed (a property dump).
+"""
+
+import random
+
+import bpy
+import pytest
+
+import crowd_cache_addon
+import dump
+from crowd_cache_addon import api
+from crowd_cache_addon.blender.demo_character import DEMO_ACTIONS, build_demo
+from crowd_cache_addon.render import viewport
+from crowd_cache_addon.render.camera import Camera, look_at, perspective
+from crowd_cache_addon.ui import draw_handler, handlers, state
+
+STEPS = 200
+SIZE = 48
+CAMERA = Camera(look_at((0.0, -8.0, 3.0), (0.0, 0.0, 0.8)), perspective(50.0, 1.0, 0.1, 50.0))
+
+
+@pytest.fixture
+def undo_file():
+    crowd_cache_addon.register()
+    viewport.blender_backend()
+    preferences = bpy.context.preferences.edit
+    steps = preferences.undo_steps
+    preferences.undo_steps = 256  # room to undo every step back to the start (default 32)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    yield
+    preferences.undo_steps = steps
+    bpy.ops.wm.read_homefile(use_empty=True)
+    crowd_cache_addon.unregister()
+
+
+def character():
+    return next((ob for ob in bpy.context.scene.objects if ob.type == 'ARMATURE'), None)
+
+
+def crowds():
+    return bpy.context.scene.crowd_cache.crowds
+
+
+def add_crowd(rng, step):
+    if len(crowds()) < 3:
+        crowd = api.add_crowd(bpy.context.scene, character(), f"Crowd {step}")
+        crowd.agent_count, crowd.area, crowd.keyframe_rate = rng.randint(1, 12), 4.0, 1.0
+        while len(crowd.actions) > 2:  # a small crowd: quick to extract again after each undo
+            crowd.actions.remove(rng.randrange(len(crowd.actions)))
+
+
+def remove_crowd(rng, step):
+    if crowds():
+        crowds().remove(rng.randrange(len(crowds())))
+
+
+def agent_count(rng, step):
+    if crowds():
+        rng.choice(crowds()).agent_count = rng.randint(0, 16)
+
+
+def switch_action(rng, step):
+    if not crowds():
+        return
+    actions = rng.choice(crowds()).actions
+    choice = rng.random()
+    if choice < 0.2 and actions:
+        actions.remove(rng.randrange(len(actions)))
+    elif choice < 0.4 or not actions:
+        actions.add().action = bpy.data.actions.get(rng.choice(DEMO_ACTIONS))
+    else:
+        rng.choice(actions).action = bpy.data.actions.get(rng.choice(DEMO_ACTIONS))
+
+
+def delete_character(rng, step):
+    if character() is not None:
+        bpy.data.objects.remove(character())
+
+
+def rename_character(rng, step):
+    if character() is not None:
+        character().name = f"Hero {step}"
+
+
+def new_character(rng, step):
+    if character() is None:
+        build_demo(bpy.context.scene, name="Hero")
+        bpy.context.scene.frame_set(bpy.context.scene.frame_current)  # posed, as undo shows it
+        for crowd in crowds():
+            if crowd.character is None and rng.random() < 0.5:
+                crowd.character = character()
+
+
+def cache(rng, step):
+    if crowds():
+        crowd = rng.choice(crowds())
+        crowd.cache_size = rng.choice((0, 1, 4, 16, 64))
+        crowd.policy = rng.choice(('LRU', 'NFU', 'CLOCK', 'OPT'))
+
+
+EDITS = (add_crowd, remove_crowd, agent_count, switch_action, delete_character, rename_character,
+         new_character, cache, cache)
+
+
+def draw(rebuild_and_render: bool):
+    """What Blender would do next: a redraw; then, if asked, the rebuild timer's work and a redraw
+    on the GPU. Nothing may fail inside, and no runtime may keep Blender data."""
+    import gpu
+
+    draw_handler.draw_crowds(bpy.context)  # plans, or asks for a rebuild
+    if rebuild_and_render:
+        handlers.rebuild_dirty()  # the rebuild timer's work (timers never fire in background)
+        offscreen = gpu.types.GPUOffScreen(SIZE, SIZE)
+        try:
+            with offscreen.bind():
+                draw_handler.draw_crowds(bpy.context, CAMERA)
+        finally:
+            offscreen.free()
+    assert state.counters["callback_errors"] == 0, state.last_callback_error
+    for rt in state.all_runtimes():
+        assert not rt.error.startswith("Internal error"), rt.error
+        assert not any(isinstance(v, bpy.types.bpy_struct) for v in vars(rt).values())
+
+
+def test_random_edits_with_undo_and_redo(undo_file):
+    rng = random.Random(5)
+    new_character(rng, 0)
+    add_crowd(rng, 0)
+    bpy.ops.ed.undo_push(message="start")
+    bpy.ops.ed.undo_push(message="start")  # background mode: undo starts at the second push
+    history, position = [dump.take()], 0
+    drawn = 0
+
+    def step_back():
+        nonlocal position
+        bpy.ops.ed.undo()
+        position -= 1
+        now = dump.take()
+        assert now == history[position], (f"undo to {position}", dump.differences(now, history[position]))
+
+    def step_forward():
+        nonlocal position
+        assert bpy.ops.ed.redo.poll()
+        bpy.ops.ed.redo()
+        position += 1
+        now = dump.take()
+        assert now == history[position], (f"redo to {position}", dump.differences(now, history[position]))
+
+    for step in range(1, STEPS + 1):
+        rng.choice(EDITS)(rng, step)
+        draw(False)
+        bpy.ops.ed.undo_push(message=f"step {step}")
+        del history[position + 1:]
+        history.append(dump.take())
+        position += 1
+        choice = rng.random()
+        step_back()
+        if choice < 0.4 or (choice < 0.8 and position == 0):
+            step_forward()  # the edit stays
+        elif choice < 0.8 and position > 0:
+            step_back()
+            step_forward()
+        draw(step % 2 == 0)  # the GPU every other step: a new renderer compiles its shaders
+        assert dump.take() == history[position], "drawing or rebuilding changed the file"
+        drawn += sum(1 for rt in state.all_runtimes() if rt.stats.get("drawn"))
+    assert position > 40 and drawn > STEPS / 4  # a long undo history (measured: 79), crowds drawn (80)
+
+    while position > 0:
+        step_back()
+        draw(position % 10 == 0)
+    draw(True)
+    assert dump.take() == history[0]

@@ -19,6 +19,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
+from ..blender import compat
 from ..core.errors import CrowdCacheError
 
 WARN_ABOVE_AGENTS = 200  # the operator asks before making more objects than this
@@ -64,7 +65,7 @@ def convert_steps(scene, crowd, character, library, agents):
     fps = scene.render.fps / scene.render.fps_base
     actions = [item.action for item in crowd.actions]
     # Slotted actions (Blender 4.4+): each strip must name the slot that animates the armature.
-    slots = [slot_for(armature, action) if hasattr(action, "slots") else None for action in actions]
+    slots = [slot_for(armature, action) for action in actions]
     scene_end = scene.frame_end
     collection = bpy.data.collections.new(f"{crowd.name} Objects")
     scene.collection.children.link(collection)
@@ -112,8 +113,7 @@ def _play(agent, action, slot, loop, offset, speed, fps, scene_end):
     data = agent.animation_data_create()
     track = data.nla_tracks.new()
     strip = track.strips.new(action.name, 0, action)
-    if slot is not None:
-        strip.action_slot = slot
+    compat.assign(strip, action, slot)
     strip.action_frame_start, strip.action_frame_end = start, end
     strip.scale = 1.0 / speed
     length = (end - start) / speed  # scene frames per repeat

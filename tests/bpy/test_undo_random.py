@@ -2,10 +2,11 @@
 redo, through Blender's own memfile undo.
 
 The bpy module has one window and background mode, and there bpy.ops.ed.undo_push / undo / redo
-work without any context override (the first undo step needs two pushes). After every edit and
-every undo or redo the draw function runs (planning, and drawing offscreen on the GPU), then the
-rebuild timer's work, then the draw again: it must never fail, no runtime may hold Blender data,
-and every undo or redo must bring back exactly the file state that was pushed (a property dump).
+work without any context override (the first undo step needs two pushes). The draw function runs
+after every edit and after every undo or redo; every other step the rebuild timer's work follows
+and the crowds are drawn offscreen on the GPU. Nothing may fail inside, no runtime may hold
+Blender data, drawing changes nothing, and every undo or redo must bring back exactly the file
+state that was pushed (a property dump), back to the start.
 """
 
 import random

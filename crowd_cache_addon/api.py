@@ -90,11 +90,7 @@ def export_texture(source: str, out: str, armature: str | None = None, rate: flo
                    actions: list[str] | None = None, rates: dict[str, float] | None = None) -> dict:
     """Write the animation texture of `source` to `out` (.exr, float32) and its layout beside it
     (.json, docs/animation-texture.md). Loads like load_character. Returns a summary."""
-    import json
     import os
-
-    from .blender.exr import write_exr
-    from .core import export_format, texture
 
     folder = os.path.dirname(os.path.abspath(out))
     try:  # before any work, and before Blender logs its own complaint
@@ -102,6 +98,21 @@ def export_texture(source: str, out: str, armature: str | None = None, rate: flo
     except OSError as error:
         raise CrowdCacheError(f"file '{out}': cannot be written ({error.strerror})") from None
     character, library = load_character(source, armature, rate, actions, rates)
+    description, layout_path = write_animation_texture(character, library, out)
+    return {"image": out, "layout": layout_path, "width": description["width"],
+            "height": description["height"], "texture_bytes": description["texture_bytes"],
+            "actions": len(library.actions), "bones": len(library.bone_names)}
+
+
+def write_animation_texture(character, library, out: str) -> tuple[dict, str]:
+    """Write `library`'s animation texture to `out` (.exr) and its layout beside it (.json);
+    returns (the layout, the layout's path)."""
+    import json
+    import os
+
+    from .blender.exr import write_exr
+    from .core import export_format, texture
+
     texels = texture.animation_texture(library)  # refuses layouts over the GPU limits
     layout_path = os.path.splitext(out)[0] + ".json"
     description = export_format.describe(library, os.path.basename(out), character)
@@ -111,9 +122,7 @@ def export_texture(source: str, out: str, armature: str | None = None, rate: flo
             json.dump(description, f, indent=1)
     except OSError as error:
         raise CrowdCacheError(f"file '{layout_path}': cannot be written ({error.strerror})") from None
-    return {"image": out, "layout": layout_path, "width": description["width"],
-            "height": description["height"], "texture_bytes": description["texture_bytes"],
-            "actions": len(library.actions), "bones": len(library.bone_names)}
+    return description, layout_path
 
 
 # --- end of the characters section ---------------------------------------------------------------
@@ -259,22 +268,8 @@ def built_crowd(scene, crowd):
 def export_crowd_texture(scene, crowd, out: str) -> dict:
     """Write the animation texture of the crowd's character and actions to `out` (.exr) and its
     layout beside it (.json), as export_texture does for a file; returns a summary."""
-    import json
-    import os
-
-    from .blender.exr import write_exr
-    from .core import export_format, texture
-
     rt = built_crowd(scene, crowd)
-    texels = texture.animation_texture(rt.library)  # refuses layouts over the GPU limits
-    layout_path = os.path.splitext(out)[0] + ".json"
-    description = export_format.describe(rt.library, os.path.basename(out), rt.character)
-    write_exr(out, export_format.stacked(texels))
-    try:
-        with open(layout_path, "w", encoding="utf-8") as f:
-            json.dump(description, f, indent=1)
-    except OSError as error:
-        raise CrowdCacheError(f"file '{layout_path}': cannot be written ({error.strerror})") from None
+    description, layout_path = write_animation_texture(rt.character, rt.library, out)
     return {"image": out, "layout": layout_path, "texture_bytes": description["texture_bytes"]}
 
 

@@ -36,6 +36,15 @@ def blender_backend():
     return _backend
 
 
+def release():
+    """Let go of the session's Blender backend and what it keeps on the GPU (the add-on's
+    unregister calls this after freeing every renderer); the next draw makes a new one."""
+    global _backend
+    backend, _backend = _backend, None
+    if backend is not None:
+        backend.close()
+
+
 def new_renderer(character, library, capacity: int):
     """A CrowdRenderer for one crowd on the Blender backend; GPU resources come on its first draw
     and go with its free()."""

@@ -7,6 +7,8 @@ touches the GPU: shaders and textures are made on the first draw, so enabling wo
 mode too.
 """
 
+import sys
+
 import bpy
 
 from . import draw_handler, handlers, ledger, operators, panels, props, state
@@ -26,9 +28,18 @@ def register():
             ledger.add_app_handler(list_name, function)
         ledger.add_draw_handler(bpy.types.SpaceView3D, draw_handler.crowd_cache_draw_callback,
                                 'WINDOW', 'POST_VIEW')
+        ledger.record("gpu", "render backend", _release_render_backend)
     except BaseException:
         unregister()
         raise
+
+
+def _release_render_backend():
+    """The Blender backend the first draw made, if any (enabling imports no renderer, so neither
+    does this when nothing was drawn)."""
+    viewport = sys.modules.get(__name__.rsplit(".", 2)[0] + ".render.viewport")
+    if viewport is not None:
+        viewport.release()
 
 
 def unregister():

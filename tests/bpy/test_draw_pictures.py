@@ -154,3 +154,12 @@ def test_cache_state_colours_track_the_blended_share(addon):
     assert drawn == 0 and state.runtime(scene, crowd).error.startswith("Cache size is 0")
     assert rgb.max() == 0 and depth.min() == 1.0
     assert state.counters["callback_errors"] == 0
+
+
+def test_unregister_lets_go_of_the_shared_backend(addon):
+    scene, crowd = new_crowd(agent_count=4, area=2.0)
+    assert draw(above(scene, crowd))[0] == 1
+    backend = viewport.blender_backend()  # the one the draw used
+    crowd_cache_addon.unregister()
+    crowd_cache_addon.register()
+    assert viewport.blender_backend() is not backend

@@ -29,6 +29,18 @@ def assign(owner, action, slot):
         owner.action_slot = slot
 
 
+def actions_for(armature) -> list:
+    """(action, slot) of the file's actions made for `armature`: since 4.4 those with a slot
+    named after it ('OB' + name); before 4.4, when nothing names its owner, those that only a
+    fake user keeps and that have an F-curve on one of its bones' names."""
+    if SLOTTED_ACTIONS:
+        wanted = "OB" + armature.name
+        return [(a, a.slots[wanted]) for a in bpy.data.actions if a.slots.get(wanted) is not None]
+    bones = {f'pose.bones["{bone.name}"]' for bone in armature.data.bones}
+    return [(a, None) for a in bpy.data.actions if a.users == a.use_fake_user
+            and any(fc.data_path.partition('"]')[0] + '"]' in bones for fc in a.fcurves)]
+
+
 def slots(action) -> list:
     return list(action.slots) if SLOTTED_ACTIONS else []
 

@@ -36,7 +36,7 @@ class Sampling:
 
 def armature_actions(armature) -> list:
     """(action, slot) pairs the armature plays: the active action, then NLA strips top-down, then
-    the file's other actions that have a slot named after the armature (kept by a fake user)."""
+    the file's other actions made for it (compat.actions_for; kept by a fake user)."""
     anim = armature.animation_data
     found = []
     if anim is not None:
@@ -46,11 +46,7 @@ def armature_actions(armature) -> list:
             for strip in track.strips:
                 if strip.action is not None:
                     found.append((strip.action, compat.strip_slot(strip)))
-    wanted = "OB" + armature.name
-    for action in bpy.data.actions:
-        slot = compat.slot_named(action, wanted)
-        if slot is not None:
-            found.append((action, slot))
+    found += compat.actions_for(armature)
     seen, unique = set(), []
     for action, slot in found:
         if action.name not in seen:

@@ -173,9 +173,14 @@ class BlenderBackend(Backend):
         self._point_batches = {}  # texel count -> POINTS batch for the read-back copy
         self._last_target = None  # finish() reads a pixel of it
         self._timer_start = 0.0
+        self._programs = {}  # name -> _Program: compiled once per backend, shared by its renderers
 
     def program(self, name):
-        return _Program(PROGRAMS[name])
+        # Shaders never change, and every undo or file load makes new renderers: compiling again
+        # each time was the largest cost of an undo step.
+        if name not in self._programs:
+            self._programs[name] = _Program(PROGRAMS[name])
+        return self._programs[name]
 
     def texture(self, data, format, layered=False):
         data = np.asarray(data)
@@ -306,6 +311,7 @@ class BlenderBackend(Backend):
     def close(self):
         self._readback = None
         self._point_batches.clear()
+        self._programs.clear()
 
 
 def _limit(reported, fallback: int) -> int:

@@ -161,6 +161,11 @@ class CrowdRenderer:
             self._target_size = (width, height)
         return self._resource("target", lambda: self.backend.target(width, height))
 
+    @property
+    def gpu_objects(self) -> int:
+        """How many GPU resources and programs this renderer holds now (0 after free())."""
+        return len(self._resources) + len(self._programs)
+
     def free(self):
         """Release every GPU resource; the renderer can draw again afterwards (it re-creates).
         The cache comes back empty: reset the planner too, or it will blend keys never baked."""

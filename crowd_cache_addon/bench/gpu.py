@@ -19,8 +19,8 @@ import numpy as np
 from ..core.planner import Planner
 from ..render.camera import frame_crowd
 from ..render.renderer import CrowdRenderer, reference_plan
-from .common import (CACHE_SIZES, CURVES, FPS, OPT_LOOKAHEAD, curve_name, load_figure4_character,
-                     median, ratio, spacing_for, uniform_crowd)
+from .common import (FPS, OPT_LOOKAHEAD, curve_name, load_figure4_character, median, ratio, spacing_for,
+                     uniform_crowd)
 
 
 class Clocked:

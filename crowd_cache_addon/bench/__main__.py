@@ -13,11 +13,17 @@ MODULES = {"memory": "memory", "skin_ops": "simulation", "planner": "simulation"
 
 
 def main(argv) -> int:
+    from ..core.errors import CrowdCacheError
+
     name, params_path, out_path = argv
     module = importlib.import_module(f".{MODULES[name]}", __package__)
     with open(params_path, encoding="utf-8") as f:
         params = json.load(f)
-    result = module.SECTIONS[name](params)
+    try:
+        result = module.SECTIONS[name](params)
+    except CrowdCacheError as error:  # no GPU, a limit...: the one line the report shows
+        sys.stderr.write(f"{error}\n")
+        return 2
     with open(out_path, "w", encoding="utf-8") as f:
         json.dump(result, f)
     return 0

@@ -5,16 +5,11 @@ tested against the scene, with the region's own view and projection, and leaves 
 it found it. It never raises: a draw callback that raises is printed by Blender on every redraw,
 so problems come back as a one-line reason for the panel instead.
 
-A plan is shared by every redraw and viewport of a scene frame: its keys are baked on the first
-draw of that plan only, later draws of the same plan blend from the cache as it stands (so after
-renderer.free(), which empties the cache, draw a new plan).
+A plan is shared by every redraw and viewport of a scene frame: the renderer bakes its keys on
+the first draw of that plan only, later draws of the same plan blend from the cache as it stands.
 """
 
 from __future__ import annotations
-
-import contextlib
-import dataclasses
-import weakref
 
 import numpy as np
 
@@ -22,8 +17,6 @@ from ..core.errors import CrowdCacheError
 from .camera import Camera
 
 _backend = None
-_last_plan = weakref.WeakKeyDictionary()  # renderer -> the plan whose keys it baked last
-_NO_KEYS = np.zeros(0, dtype=np.int32)
 
 
 def blender_backend():
@@ -82,16 +75,10 @@ def draw_crowd(renderer, plan, crowd, mode: str = "cache", colour_mode: str = "p
             if region_data is None:
                 return "viewport: no 3D view region to draw in"
             camera = region_camera(region_data)
-        if _last_plan.get(renderer) is plan:  # another redraw of the same frame: already baked
-            plan = dataclasses.replace(plan, bake_keys=_NO_KEYS, bake_slots=_NO_KEYS)
-        else:
-            _last_plan[renderer] = plan
         renderer.draw(plan, crowd, camera, mode=mode, colour_mode=colour_mode,
                       target=CURRENT_FRAMEBUFFER, clear=False)
         return None
     except Exception as error:
-        with contextlib.suppress(TypeError):  # not a renderer at all
-            _last_plan.pop(renderer, None)
         return _reason(error)
     finally:
         _restore_state(gpu, saved)

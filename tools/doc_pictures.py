@@ -12,6 +12,7 @@ Nothing is saved but the PNGs.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import pathlib
 import sys
@@ -70,6 +71,7 @@ void main()
 """
 
 
+@functools.cache  # compiled once, not for every warm-up frame of every picture
 def _ground_shader():
     import gpu
 

@@ -139,7 +139,7 @@ def draw_crowds(context, camera=None) -> int:
         except CrowdCacheError as error:
             rt.error = str(error)
         except Exception as error:  # a bug of ours: never let it out of a draw callback
-            rt.error = f"Internal error: {type(error).__name__}: {' '.join(str(error).split())}"
+            rt.error = state.internal_error(error)
             state.record_callback_error(rt.error)
     return drawn
 

@@ -32,7 +32,7 @@ def call_api(operator, function, *args, **kwargs):
     except Exception as error:
         if os.environ.get("CROWD_CACHE_DEBUG"):
             raise
-        operator.report({'ERROR'}, f"Internal error: {type(error).__name__}: {' '.join(str(error).split())}")
+        operator.report({'ERROR'}, state.internal_error(error))
     return False, None
 
 

@@ -77,6 +77,11 @@ def mark_dirty():
         rt.plan = rt.frame = None
 
 
+def internal_error(error: Exception) -> str:
+    """A bug of ours as one line, for a panel or an operator report."""
+    return f"Internal error: {type(error).__name__}: {' '.join(str(error).split())}"
+
+
 def record_callback_error(message: str):
     global last_callback_error
     counters["callback_errors"] += 1

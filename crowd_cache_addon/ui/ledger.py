@@ -91,6 +91,3 @@ def counts() -> dict[str, int]:
     return {kind: found.get(kind, 0)
             for kind in ("class", "property", "app_handler", "draw_handler", "timer")}
 
-
-def labels() -> list[str]:
-    return [f"{kind} {label}" for kind, label, _ in _entries]

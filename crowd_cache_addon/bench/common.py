@@ -64,12 +64,6 @@ def block_crowd(table: ActionTable, agents: int, phases: int = 3, seed: int = 0,
     return Crowd(action, offset, np.ones(agents), base.transforms)
 
 
-def spacing_for(character) -> float:
-    """Grid spacing for a character (as the render command spaces its crowd)."""
-    lo, hi = character.bounds()
-    return 1.3 * max(float(hi[0] - lo[0]), float(hi[1] - lo[1]), 0.45 * float(hi[2] - lo[2]))
-
-
 def median(values) -> float | None:
     values = [v for v in values if v is not None]
     return float(np.median(values)) if values else None

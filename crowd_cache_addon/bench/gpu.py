@@ -19,8 +19,8 @@ import numpy as np
 from ..core.planner import Planner
 from ..render.camera import frame_crowd
 from ..render.renderer import CrowdRenderer, reference_plan
-from .common import (FPS, OPT_LOOKAHEAD, curve_name, load_figure4_character, median, ratio, spacing_for,
-                     uniform_crowd)
+from ..render.sequence import crowd_for
+from .common import FPS, OPT_LOOKAHEAD, curve_name, load_figure4_character, median, ratio
 
 
 class Clocked:
@@ -123,7 +123,7 @@ def measure(runs, warm: int, rounds: int, frames_per_round: int):
 def _scene(character, library, agents, size, agent_scale=1.0, seed=0):
     """The crowd and a camera that frames it; agent_scale < 1 then shrinks every agent about its
     own origin (same vertex work, fewer pixels), as render/timing.py's vertex-bound set-up does."""
-    crowd = uniform_crowd(library.table, agents, seed=seed, spacing=spacing_for(character))
+    crowd = crowd_for(character, library, agents, seed)  # the render command's crowd
     camera = frame_crowd(crowd.transforms, character.bounds(), size[0] / size[1], "above")
     crowd.transforms[:, :, :3] *= agent_scale
     return crowd, camera

@@ -30,14 +30,17 @@ def planner_key(crowd) -> tuple:
     return (crowd.cache_size, crowd.policy, crowd.lookahead, crowd.planner)
 
 
-def scatter_key(crowd) -> tuple:
-    return (crowd.source, crowd.agent_count, round(crowd.area, 6), crowd.seed,
-            round(crowd.offset_randomness, 6), round(crowd.speed_randomness, 6),
-            tuple(round(item.weight, 6) for item in crowd.actions))
+def agents_key(crowd) -> tuple:
+    """The settings the agents come from (a point source's seeded defaults included)."""
+    points = crowd.point_object if crowd.source == 'POINTS' else None
+    return (crowd.source, points.name if points is not None else "", crowd.agent_count,
+            round(crowd.area, 6), crowd.seed, round(crowd.offset_randomness, 6),
+            round(crowd.speed_randomness, 6), tuple(round(item.weight, 6) for item in crowd.actions))
 
 
 def agents_for_frame(context, crowd, rt):
     """The crowd's agents now: scattered ones are fixed, point ones follow their object."""
+    key = agents_key(crowd)
     if crowd.source == 'POINTS':
         depsgraph = context.evaluated_depsgraph_get()
         count = sources.evaluated_point_count(crowd.point_object, depsgraph)
@@ -46,10 +49,11 @@ def agents_for_frame(context, crowd, rt):
         if count > api.agent_limit():  # refused before anything is read or allocated
             raise CrowdCacheError(f"Point object '{crowd.point_object.name}': {count} points are over "
                                   f"the limit of {api.agent_limit()} agents")
-        return sources.points_crowd(crowd, rt.library.table, crowd.point_object, depsgraph)
-    if rt.crowd is None or rt.crowd_key != scatter_key(crowd):
-        rt.crowd = sources.scatter_crowd(crowd, rt.library.table)
-        rt.crowd_key = scatter_key(crowd)
+        agents = sources.points_crowd(crowd, rt.library.table, crowd.point_object, depsgraph)
+        rt.crowd, rt.crowd_key = None, key  # read every frame: nothing to keep
+        return agents
+    if rt.crowd is None or rt.crowd_key != key:
+        rt.crowd, rt.crowd_key = sources.scatter_crowd(crowd, rt.library.table), key
     return rt.crowd
 
 
@@ -66,7 +70,7 @@ def ensure_planner(crowd, rt):
 def plan_frame(context, scene, crowd, rt, planner):
     """The FramePlan of the scene's current frame, computed once per frame."""
     frame = scene.frame_current + scene.frame_subframe
-    if crowd.source == 'SCATTER' and rt.crowd_key != scatter_key(crowd):
+    if rt.crowd_key != agents_key(crowd):  # a settings change shows on the next redraw
         rt.plan = None
     if rt.plan is not None and rt.frame == frame:
         return rt.plan, rt.agents

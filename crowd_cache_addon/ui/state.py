@@ -19,7 +19,7 @@ class CrowdRuntime:
     character: Any = None  # core.character.Character
     library: Any = None  # core.character.AnimationLibrary
     crowd: Any = None  # core.crowd.Crowd for scattered agents (point sources are read per frame)
-    crowd_key: tuple = ()
+    crowd_key: tuple = ()  # the agent settings of the latest agents (draw_handler.agents_key)
     planner: Any = None  # core.planner.Planner
     planner_key: tuple = ()
     renderer: Any = None  # render-side object owning this crowd's GPU data (has .free())

@@ -290,6 +290,35 @@ def test_moving_a_point_replans_the_same_frame(empty_file):
     assert np.allclose(state.runtime(scene, crowd).agents.transforms[1, :, 3], (3.0, 0.0, 0.0))
 
 
+def test_switching_the_agent_source_replans_the_same_frame(demo_crowd):
+    """Source, point object and the random settings points also use take effect on the next
+    redraw, not only on the next frame."""
+    scene, crowd = demo_crowd
+    draw_handler.draw_crowds(bpy.context)
+    assert state.runtime(scene, crowd).stats["agents"] == 200
+    mesh = bpy.data.meshes.new("Spots")
+    mesh.vertices.add(3)
+    spots = bpy.data.objects.new("Spots", mesh)
+    scene.collection.objects.link(spots)
+    crowd.source, crowd.point_object = 'POINTS', spots
+    draw_handler.draw_crowds(bpy.context)
+    assert state.runtime(scene, crowd).stats["agents"] == 3
+    other = bpy.data.objects.new("Other", bpy.data.meshes.new("Other"))
+    other.data.vertices.add(5)
+    scene.collection.objects.link(other)
+    crowd.point_object = other
+    draw_handler.draw_crowds(bpy.context)
+    assert state.runtime(scene, crowd).stats["agents"] == 5
+    offsets = state.runtime(scene, crowd).agents.offset.copy()
+    crowd.seed += 1
+    draw_handler.draw_crowds(bpy.context)
+    assert not np.array_equal(state.runtime(scene, crowd).agents.offset, offsets)
+    crowd.source = 'SCATTER'
+    draw_handler.draw_crowds(bpy.context)
+    assert state.runtime(scene, crowd).stats["agents"] == 200
+    assert state.runtime(scene, crowd).error == ""
+
+
 def test_undo_marks_crowds_dirty_and_nothing_dangles(demo_crowd):
     scene, crowd = demo_crowd
     bpy.ops.ed.undo_push(message="start")  # background mode: two pushes start memfile undo

@@ -59,13 +59,13 @@ def draw_crowd(renderer, plan, crowd, mode: str = "cache", colour_mode: str = "p
     camera: None takes the current region's matrices (bpy.context.region_data), as in a draw
     handler; offscreen callers (tests, documentation pictures) pass their own.
     """
-    import gpu
-
-    from .blender_backend import CURRENT_FRAMEBUFFER
-
     try:
+        import gpu
+
+        from .blender_backend import CURRENT_FRAMEBUFFER
+
         saved = _saved_state(gpu)
-    except Exception as error:  # no GPU here at all
+    except Exception as error:  # no GPU here at all (or no Blender)
         return _reason(error)
     try:
         if camera is None:

@@ -138,7 +138,6 @@ VIEWPORT_COLOURS = {'ACTION': "action", 'CACHE': "state", 'PLAIN': "plain"}  # u
 
 def add_crowd(scene, character=None, name: str = "Crowd"):
     """Add a crowd to `scene`; with an armature `character`, pick it and the actions it plays."""
-    from .core.errors import CrowdCacheError
     from .ui import props
 
     if character is not None and character.type != 'ARMATURE':
@@ -166,7 +165,6 @@ def rebuild_crowd(scene, crowd, progress=None):
     CrowdCacheError, whose message is also kept for the panel. GPU data is rebuilt on the next draw.
     progress(done, total) is called after each action is sampled."""
     from .blender import extract
-    from .core.errors import CrowdCacheError
     from .ui import state
     from .ui.validate import crowd_problem
 
@@ -208,7 +206,6 @@ def new_viewport_renderer(crowd, rt):
 
 def render_plan(crowd, rt, plan, agents, camera=None):
     """Draw one planned frame into the bound framebuffer (camera None: the current 3D view's)."""
-    from .core.errors import CrowdCacheError
     from .render import viewport
 
     reason = viewport.draw_crowd(rt.renderer, plan, agents, mode="cache",

@@ -4,7 +4,6 @@ The format is specified in docs/animation-texture.md; stdout gets a one-object J
 """
 
 import json
-import os
 import sys
 
 from ..core.errors import SpecError

@@ -1,7 +1,6 @@
 """Every difference between Blender versions is handled in crowd_cache_addon/blender/compat.py:
 no other module touches the slotted-action API (Blender 4.4+) or asks for Blender's version."""
 
-import pathlib
 import re
 
 from conftest import ROOT

@@ -80,12 +80,6 @@ class ActionTable:
     def __len__(self) -> int:
         return len(self.actions)
 
-    def index(self, name: str) -> int:
-        for i, action in enumerate(self.actions):
-            if action.name == name:
-                return i
-        raise KeyError(name)
-
     def key_id(self, action, keyframe):
         return self.key_offset[action] + keyframe
 

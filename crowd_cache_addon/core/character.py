@@ -69,6 +69,3 @@ class AnimationLibrary:
     @property
     def actions(self) -> tuple[Action, ...]:
         return self.table.actions
-
-    def keyframe_matrices(self, action: int, keyframe: int) -> np.ndarray:
-        return self.matrices[action][keyframe]

@@ -2,7 +2,7 @@
 
 A policy only keeps its own bookkeeping and chooses victims; the cache (core/cache.py) owns the
 slots, capacity and accounting. The cache calls, per frame and in this order: `access(hits)`,
-`choose(candidates, count, next_use)`, `forget(victims)`, `insert(baked)`, `access(baked_required)`.
+`choose(candidates, count, slot_of, next_use)`, `forget(victims)`, `insert(baked)`, `access(baked_required)`.
 `candidates` are the resident keys not required this frame, sorted by key id; every tie below is
 finally broken by the smaller key id, so runs are reproducible.
 """

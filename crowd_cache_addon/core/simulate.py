@@ -124,7 +124,7 @@ def generated_states(table: ActionTable, spec) -> list[AgentStates]:
     if (not isinstance(speed, list) or len(speed) != 2
             or not all(isinstance(s, (int, float)) and not isinstance(s, bool) for s in speed)):
         raise SpecError(f"speed_range: must be [min, max], got {json.dumps(speed)}")
-    if not (np.isfinite(speed).all() and 0 <= speed[0] <= speed[1]):
+    if not (all(_finite(s) for s in speed) and 0 <= speed[0] <= speed[1]):
         raise SpecError(f"speed_range: need 0 <= min <= max, got {json.dumps(speed)}")
     crowd = scatter(table, count, seed=seed, speed_range=(float(speed[0]), float(speed[1])))
     return [crowd.states_at(table, f / fps) for f in range(frame_count)]

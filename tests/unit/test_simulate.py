@@ -85,6 +85,8 @@ def test_bad_input_exits_2_with_one_line_naming_the_field(text, field):
     ({"actions": [{"name": "w", "keyframes": 3}], "cache_size": 2, "agents": 5, "frame_count": 3,
       "speed_range": [2, 1]}, "speed_range: "),
     ({"actions": [{"name": "w", "keyframes": 3}], "cache_size": 2, "agents": 5, "frame_count": 3,
+      "speed_range": [1, 10**400]}, "speed_range: "),
+    ({"actions": [{"name": "w", "keyframes": 3}], "cache_size": 2, "agents": 5, "frame_count": 3,
       "planner": "best"}, "planner: "),
 ])
 def test_bad_specs_name_the_field(spec, field):

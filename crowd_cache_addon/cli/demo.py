@@ -11,7 +11,7 @@ def add_arguments(parser):
     parser.add_argument("--view", default="eye", help="camera: eye, above or top (default eye)")
 
 
-def _row(label, frames, name=None):
+def _row(label, frames):
     def total(key):
         return sum(f[key] for f in frames)
 
@@ -36,7 +36,8 @@ def run(args) -> int:
                               progress=sys.stderr)
     frames = stats["per_frame"]
     print(f"Crowd Cache demo: {stats['agents']} agents of {stats['character']['vertices']} vertices, "
-          f"48 frames, cache of 64 keyframes ({stats['cache']['bytes'] / 2**20:.2f} MiB), LRU, "
+          f"{len(frames)} frames, cache of {stats['cache']['size']} keyframes "
+          f"({stats['cache']['bytes'] / 2**20:.2f} MiB), {stats['policy'].upper()}, "
           f"{stats['backend']} -> {args.out}/frame_NNNN.png")
     print(f"{'':<22}{'baked':>7}{'blended':>9}{'skinned':>9}{'skin ops':>10}{'hits':>9}"
           f"{'cpu ms':>9}{'gpu ms':>10}")

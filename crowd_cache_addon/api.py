@@ -334,6 +334,8 @@ def render_frames(source: str, out: str, backend: str = "moderngl", agents: int 
     from .render.sequence import check_options, render_sequence
 
     check_options(agents, frames, cache_size, policy, planner, mode, resolution, view, colour, fps)
+    if int(seed) != seed or seed < 0:  # numpy's generator refuses negative seeds
+        raise SpecError(f"--seed: must be a whole number >= 0, got {seed}")
     if backend not in BACKENDS:
         raise SpecError(f"--backend: unknown '{backend}', choose one of {', '.join(BACKENDS)}")
     if os.path.exists(out) and not os.path.isdir(out):

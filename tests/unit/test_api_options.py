@@ -1,0 +1,16 @@
+"""api.render_frames refuses bad options with one line before anything is loaded (no bpy)."""
+
+import sys
+
+import pytest
+
+from crowd_cache_addon import api
+from crowd_cache_addon.core.errors import SpecError
+
+
+@pytest.mark.parametrize("seed", [-1, 2.5])
+def test_a_seed_numpy_cannot_take_is_refused_before_loading(seed, tmp_path):
+    with pytest.raises(SpecError, match=r"^--seed: must be a whole number >= 0"):
+        api.render_frames("demo", str(tmp_path / "out"), seed=seed)
+    assert not (tmp_path / "out").exists()
+    assert "bpy" not in sys.modules

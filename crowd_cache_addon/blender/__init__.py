@@ -1,1 +1,2 @@
-"""Blender-side code: extraction, action sampling, the demo character (bpy, never gpu)."""
+"""Blender-side code: character sources, extraction, action sampling, version differences
+(compat.py), nothing-lost snapshots, the demo character, the EXR writer (bpy, never gpu)."""

@@ -110,13 +110,24 @@ def draw_crowd(context, scene, crowd, rt, camera=None) -> bool:
     start = time.perf_counter()
     drawn = camera is not None or getattr(context, "region_data", None) is not None
     planner = ensure_planner(crowd, rt)
+    if not drawn and rt.renderer is not None:
+        # A plan that is not drawn bakes nothing, yet the planner will count its keys as cached:
+        # let the GPU cache go, so the next drawn frame starts both afresh.
+        rt.free_gpu()
     if drawn and rt.renderer is None:
         rt.renderer = api.new_viewport_renderer(crowd, rt)
         planner.reset()  # a new GPU cache is empty, so the planner's must be too
         rt.plan = None
     plan, agents = plan_frame(context, scene, crowd, rt, planner)
     if drawn:
-        api.render_plan(crowd, rt, plan, agents, camera)
+        try:
+            api.render_plan(crowd, rt, plan, agents, camera)
+        except Exception:
+            # The bakes may not have happened: drop the GPU cache (and with it, on the next draw,
+            # the planner's state) rather than blend keys that were never baked.
+            rt.free_gpu()
+            rt.plan = None
+            raise
     rt.stats = dict(plan.stats.as_dict(), agents=len(agents), drawn=drawn,
                     ms=(time.perf_counter() - start) * 1000.0)
     rt.error = ""

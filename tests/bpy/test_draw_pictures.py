@@ -163,3 +163,20 @@ def test_unregister_lets_go_of_the_shared_backend(addon):
     crowd_cache_addon.unregister()
     crowd_cache_addon.register()
     assert viewport.blender_backend() is not backend
+
+
+def test_a_failed_draw_lets_the_cache_go_and_the_next_draw_starts_afresh(addon, monkeypatch):
+    scene, crowd = new_crowd(agent_count=20, area=6.0, cache_size=8)
+    scene.frame_set(5)
+    camera = above(scene, crowd)
+    assert draw(camera)[0] == 1
+    rt = state.runtime(scene, crowd)
+    monkeypatch.setattr(viewport, "draw_crowd", lambda *args, **kwargs: "injected failure")
+    scene.frame_set(6)
+    assert draw(camera)[0] == 0 and rt.error == "injected failure" and rt.renderer is None
+    monkeypatch.undo()
+    drawn, rgb, _ = draw(camera)
+    assert drawn == 1 and rgb.max() > 0
+    # The planner restarted with the new, empty GPU cache: every resident key was baked just now,
+    # none is assumed from the frame whose bakes never happened.
+    assert rt.stats["cache_updates"] == rt.stats["resident"] > 0

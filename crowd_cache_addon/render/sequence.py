@@ -4,7 +4,8 @@ Times per frame: plan_ms (the planner), upload_ms (instance lists and texture up
 (their sum: the render path's own CPU work, as CPU time of the calling thread, so that a software
 driver's threads sharing the cores do not count), issue_ms (wall time inside the backend's draw
 calls; llvmpipe runs the vertex stage there, a hardware driver only queues) and gpu_ms (a GPU
-timer query).
+timer query on moderngl; on Blender's backend, which has none, the wall time from the first command
+to the end of finish(), an upper bound).
 
 A frame depends only on its number: time = frame / fps, the crowd comes from a seed, and the
 cache only changes what is baked, never the picture (blended and skinned agents agree within

@@ -119,9 +119,7 @@ class Planner:
             evicted_keys=update.evicted_keys, resident_keys=resident, stats=stats)
 
     def _paper(self, counts) -> list[int]:
-        populated = np.flatnonzero(counts)
-        order = populated[np.argsort(-counts[populated], kind="stable")]
-        return self._walk(self.bin_key0[order].tolist())
+        return self._walk(self.bin_key0[_by_count(counts)].tolist())
 
     def _coherent(self, counts) -> list[int]:
         """Greedy by saved skinning operations per slot, bins re-ranked as their neighbours join.
@@ -177,7 +175,7 @@ class Planner:
         # Slots left over: the paper's walk over the remaining bins, so spare slots still fill
         # with keys that later frames reuse (a one-agent bin pays for its bakes within a few frames).
         if used < capacity and budget > 0:
-            for b in populated[np.argsort(-counts[populated], kind="stable")].tolist():
+            for b in _by_count(counts).tolist():
                 k0 = bin_key0[b]
                 new = [k for k in (k0, k0 + 1) if not chosen[k]]
                 bakes = sum(1 for k in new if not resident[k])
@@ -199,6 +197,12 @@ class Planner:
             if len(required) + len(new) <= capacity:
                 required.update(new)
         return sorted(required)
+
+
+def _by_count(counts: np.ndarray) -> np.ndarray:
+    """The populated bins, most agents first; ties by global bin id (the paper's order)."""
+    populated = np.flatnonzero(counts)
+    return populated[np.argsort(-counts[populated], kind="stable")]
 
 
 def next_use_from(demand: np.ndarray | None, key_count: int) -> np.ndarray:

@@ -14,7 +14,7 @@ import numpy as np
 from .animation import Action, ActionTable, AgentStates
 from .crowd import scatter
 from .errors import SpecError
-from .planner import plan_timeline
+from .planner import Planner, plan_timeline
 
 
 def _finite(value) -> bool:
@@ -172,8 +172,6 @@ def run_spec(spec: dict, timing: bool = False) -> dict:
 
 def time_planner(table, states, capacity, policy, planner, bake_budget, lookahead, elapsed) -> dict:
     """Median and worst planner time per frame, measured frame by frame on a second run."""
-    from .planner import Planner
-
     agents = len(states[0]) if states else 0
     report = {"agents": agents, "frames": len(states), "timeline_ms": round(elapsed * 1e3, 3)}
     if policy == "opt":  # OPT runs only over a known timeline: report the whole run per frame

@@ -58,6 +58,11 @@ def character_meshes(armature, scene) -> list[tuple]:
     return found
 
 
+def _deforms_no_mesh(armature) -> CharacterError:
+    return CharacterError(f"armature '{armature.name}': deforms no mesh (no Armature modifier "
+                          "points at it and no mesh is parented to a bone)")
+
+
 def find_armature(scene, name: str | None = None):
     """The scene's character armature: the one named, or the only one that has meshes."""
     armatures = [ob for ob in scene.objects if ob.type == "ARMATURE"]
@@ -74,8 +79,7 @@ def find_armature(scene, name: str | None = None):
         raise CharacterError(f"scene '{scene.name}': {len(rigs)} characters "
                              f"({', '.join(a.name for a in rigs)}); choose one with --armature")
     if armatures:
-        raise CharacterError(f"armature '{armatures[0].name}': deforms no mesh (no Armature "
-                             "modifier points at it and no mesh is parented to a bone)")
+        raise _deforms_no_mesh(armatures[0])
     shapes = custom_shapes(scene)
     meshes = [ob.name for ob in scene.objects if ob.type == "MESH" and ob.name not in shapes]
     if meshes:
@@ -167,8 +171,7 @@ class Rig:
         self.root = next(i for i, b in enumerate(bones) if b.parent is None)
         meshes = character_meshes(armature, self.scene)
         if not meshes:
-            raise CharacterError(f"armature '{armature.name}': deforms no mesh (no Armature "
-                                 "modifier points at it and no mesh is parented to a bone)")
+            raise _deforms_no_mesh(armature)
         self.world0 = np.array(armature.matrix_world, dtype=np.float64)
         scale = np.linalg.norm(self.world0[:3, :3], axis=0)
         if scale.min() <= 1e-8 * max(scale.max(), 1e-30):

@@ -1,10 +1,9 @@
 """Importing every module of crowd_cache_addon.core (and the package) imports neither bpy nor gpu."""
 
-import pathlib
 import subprocess
 import sys
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
+from conftest import ROOT
 
 PROBE = """
 import importlib, pkgutil, sys

@@ -1,16 +1,15 @@
 """`python -m crowd_cache_addon simulate`: the paper's worked example, the formats, bad input."""
 
 import json
-import pathlib
 import subprocess
 import sys
 
 import pytest
+from conftest import ROOT
 
 from crowd_cache_addon.core.errors import SpecError
 from crowd_cache_addon.core.simulate import load_spec, run_spec
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples" / "simulate"
 
 

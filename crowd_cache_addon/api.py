@@ -6,6 +6,7 @@ command line costs nothing and needs no Blender.
 
 from __future__ import annotations
 
+from .core.animation import DEFAULT_RATE
 from .core.errors import CrowdCacheError
 
 
@@ -16,7 +17,7 @@ from .core.errors import CrowdCacheError
 VERIFY_THRESHOLD = 1e-4  # largest keyframe error allowed, as a fraction of the bbox diagonal
 
 
-def load_character(source: str, armature: str | None = None, rate: float = 8.0,
+def load_character(source: str, armature: str | None = None, rate: float = DEFAULT_RATE,
                    actions: list[str] | None = None, rates: dict[str, float] | None = None):
     """(Character, AnimationLibrary) of `source`: "demo", a .blend (its current scene), or a
     .glb/.gltf/.fbx imported with Blender's own importer.
@@ -34,7 +35,7 @@ def load_character(source: str, armature: str | None = None, rate: float = 8.0,
     return extract.extract(rig, rate=rate, actions=actions or sources.default_actions(source), rates=rates)
 
 
-def verify_character(source: str, armature: str | None = None, rate: float = 8.0,
+def verify_character(source: str, armature: str | None = None, rate: float = DEFAULT_RATE,
                      actions: list[str] | None = None, rates: dict[str, float] | None = None) -> dict:
     """Reference skinning against Blender's own deformed mesh, at every keyframe of every action
     and half-way between keyframes; errors are fractions of the rest bbox diagonal. Loads
@@ -86,7 +87,7 @@ def verify_character(source: str, armature: str | None = None, rate: float = 8.0
     return report
 
 
-def export_texture(source: str, out: str, armature: str | None = None, rate: float = 8.0,
+def export_texture(source: str, out: str, armature: str | None = None, rate: float = DEFAULT_RATE,
                    actions: list[str] | None = None, rates: dict[str, float] | None = None) -> dict:
     """Write the animation texture of `source` to `out` (.exr, float32) and its layout beside it
     (.json, docs/animation-texture.md). Loads like load_character. Returns a summary."""

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..core.animation import Action, ActionTable
+from ..core.animation import DEFAULT_RATE, Action, ActionTable
 from ..core.character import INFLUENCES, AnimationLibrary, Character, WeightReport
 from ..core.errors import CharacterError
 from ..core.texture import ROWS_PER_BONE, TextureLayout
@@ -328,7 +328,7 @@ def build_library(rig: Rig, character: Character, plans, sampled) -> AnimationLi
                             [m.astype(np.float32) for m in sampled])
 
 
-def extract(armature_obj, rate=8.0, actions=None, rates=None, progress=None):
+def extract(armature_obj, rate=DEFAULT_RATE, actions=None, rates=None, progress=None):
     """(Character, AnimationLibrary) of an armature in the current file, which is left exactly as
     it was (also when extraction fails halfway). progress(done, total) is called per action."""
     with snapshot.preserved():

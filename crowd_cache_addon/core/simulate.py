@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from .animation import Action, ActionTable, AgentStates
+from .animation import DEFAULT_RATE, Action, ActionTable, AgentStates
 from .crowd import scatter
 from .errors import SpecError
 from .planner import Planner, plan_timeline
@@ -73,7 +73,7 @@ def parse_actions(spec) -> ActionTable:
         _known_fields(action, ACTION_FIELDS, where)
         name = action.get("name", f"action {i}")
         keyframes = _number(action, "keyframes", int, 2, where=where)
-        rate = _number(action, "rate", float, None, default=8.0, where=where)
+        rate = _number(action, "rate", float, None, default=DEFAULT_RATE, where=where)
         if rate <= 0:
             raise SpecError(f"{where}rate: must be positive, got {rate}")
         loop = action.get("loop", True)

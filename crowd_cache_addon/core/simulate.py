@@ -72,6 +72,8 @@ def parse_actions(spec) -> ActionTable:
             raise SpecError(f"actions[{i}]: must be an object with \"name\" and \"keyframes\"")
         _known_fields(action, ACTION_FIELDS, where)
         name = action.get("name", f"action {i}")
+        if not isinstance(name, str):
+            raise SpecError(f"{where}name: must be a string, got {json.dumps(name)[:40]}")
         keyframes = _number(action, "keyframes", int, 2, where=where)
         rate = _number(action, "rate", float, None, default=DEFAULT_RATE, where=where)
         if rate <= 0:
@@ -79,7 +81,7 @@ def parse_actions(spec) -> ActionTable:
         loop = action.get("loop", True)
         if not isinstance(loop, bool):
             raise SpecError(f"{where}loop: must be true or false, got {json.dumps(loop)}")
-        parsed.append(Action(str(name), keyframes, rate, loop))
+        parsed.append(Action(name, keyframes, rate, loop))
     return ActionTable(parsed)
 
 

@@ -72,6 +72,7 @@ def test_bad_input_exits_2_with_one_line_naming_the_field(text, field):
     ({"actions": [{"name": "w", "keyframes": 3}], "cache_size": 2, "polcy": "lru", "frames": []},
      "polcy: unknown field"),
     ({"actions": [{"name": "w", "frames": 3}], "cache_size": 2, "frames": []}, "actions[0].frames: unknown field"),
+    ({"actions": [{"name": ["w"], "keyframes": 3}], "cache_size": 2, "frames": []}, "actions[0].name: must be a string"),
     ({"actions": [{"name": "w", "keyframes": 1}], "cache_size": 1, "frames": []}, "actions[0].keyframes: "),
     ({"actions": [{"name": "w", "keyframes": 3, "rate": 0}], "cache_size": 1, "frames": []}, "actions[0].rate: "),
     ({"actions": [{"name": "w", "keyframes": 3}], "frames": []}, "cache_size: missing"),

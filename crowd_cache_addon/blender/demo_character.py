@@ -13,7 +13,7 @@ import bpy
 import numpy as np
 from mathutils import Euler, Quaternion, Vector
 
-from . import demo_rig
+from . import demo_rig, sampling
 
 DEMO_ACTIONS = tuple(spec.name for spec in demo_rig.ACTIONS)
 FIRST_FRAME = 1
@@ -32,7 +32,7 @@ def build_demo(scene=None, name="CrowdDemo"):
     _add_vertex_groups(mesh_obj, weights)
     scene.collection.objects.link(arm)
     scene.collection.objects.link(mesh_obj)
-    _add_actions(arm, frames_per_second=scene.render.fps / scene.render.fps_base)
+    _add_actions(arm, frames_per_second=sampling.fps_of(scene))
     return arm
 
 

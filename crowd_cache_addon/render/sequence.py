@@ -138,6 +138,7 @@ def render_sequence(character, library, backend, out, agents=1024, frames=(1, 48
         "summary": summarise(records), "per_frame": records,
     }
     path = stats_path or os.path.join(out, "stats.json")
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)  # --stats may name a new folder
     partial = path + ".partial"
     with open(partial, "w") as file:
         json.dump(stats, file, indent=1)

@@ -66,10 +66,10 @@ def run(args) -> int:
         seed=args.seed, fps=args.fps, view=args.view, colour=args.colour, stats_path=args.stats,
         progress=sys.stderr, character_options=character_options(args))
     s = stats["summary"]
-    cpu = "n/a" if s["median_cpu_ms"] is None else f"{s['median_cpu_ms']:.2f}"
-    gpu = "n/a" if s["median_gpu_ms"] is None else f"{s['median_gpu_ms']:.1f}"
+    cpu = "n/a" if s["median_cpu_ms"] is None else f"{s['median_cpu_ms']:.2f} ms"
+    gpu = "n/a" if s["median_gpu_ms"] is None else f"{s['median_gpu_ms']:.1f} ms"
     print(f"{s['frames']} frames of {stats['agents']} agents ({stats['mode']}, "
           f"cache {stats['cache']['size']}, {stats['policy']}/{stats['planner']}) -> {args.out}: "
           f"skin ops {s['skin_ops']}, "
-          f"bakes {s['cache_updates']}, median cpu {cpu} ms, gpu {gpu} ms")
+          f"bakes {s['cache_updates']}, median cpu {cpu}, gpu {gpu}")
     return 0

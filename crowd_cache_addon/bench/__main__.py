@@ -9,6 +9,7 @@ import json
 import sys
 
 MODULES = {"memory": "memory", "skin_ops": "simulation", "planner": "simulation",
+           "residency": "residency",
            "blender_way": "blender_way", "project_way": "gpu", "figure4": "gpu", "scalability": "gpu"}
 
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import os
 
-from .common import FIGURE4_KEYS, ratio
+from .common import FIGURE4_KEYS, FPS, ratio
+from .residency import STATES
 
 KEYS = sum(FIGURE4_KEYS.values())
 PAPER_SCALABILITY_FPS = {"skin": 5.0, "cache 64": 8.0, "cache 128": 10.0}
@@ -174,6 +175,9 @@ def plots(sections: dict, out: str) -> list[str]:
         ax.legend(fontsize=8)
         _save(fig, out, "bench_blender.png", written)
         plt.close(fig)
+    residency = _result(sections, "residency")
+    if residency:
+        residency_plot(plt, residency, out, written)
     planner = _result(sections, "planner")
     if planner:
         fig, ax = plt.subplots(figsize=(6.5, 4.4))
@@ -193,6 +197,77 @@ def plots(sections: dict, out: str) -> list[str]:
         _save(fig, out, "bench_planner.png", written)
         plt.close(fig)
     return written
+
+
+RESIDENCY_COLOURS = {".": "#eeeeee", "r": "#7fb3d5", "b": "#f28e2b", "e": "#1a1a1a"}
+CROWD_TITLES = {"uniform": "uniform crowd (the Figure 4 crowd)", "block": "block crowd (15 marching blocks)"}
+
+
+def residency_plot(plt, data: dict, out: str, written: list[str]):
+    """bench_residency.png: per crowd (rows) and policy (columns), every key's state on every frame,
+    with the skinning operations of each frame in a strip above."""
+    import numpy as np
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    codes = list(RESIDENCY_COLOURS)
+    crowds = data["crowds"]
+    names = list(next(iter(crowds.values())))
+    frames, keys = data["frames"], data["keys"]
+    fig = plt.figure(figsize=(6.2 * len(names), 5.2 * len(crowds) + 0.6))
+    outer = fig.add_gridspec(len(crowds), 1, hspace=0.3)
+    colours = ListedColormap([RESIDENCY_COLOURS[c] for c in codes])
+    for row, (crowd, runs) in enumerate(crowds.items()):
+        grid = outer[row].subgridspec(2, len(names), height_ratios=[1, 4], hspace=0.06, wspace=0.1)
+        top = max(b + s for run in runs.values() for b, s in zip(run["bakes"], run["skinned"]))
+        for column, name in enumerate(names):
+            run = runs[name]
+            strip = fig.add_subplot(grid[0, column])
+            cells = fig.add_subplot(grid[1, column], sharex=strip)
+            x = np.arange(frames)
+            # Bakes at the bottom: on the log scale a handful of bakes under 300 skinned agents stays visible.
+            strip.bar(x, run["bakes"], 1.0, color=RESIDENCY_COLOURS["b"], label="keys baked")
+            strip.bar(x, run["skinned"], 1.0, bottom=run["bakes"], color="tab:red", label="agents skinned")
+            strip.set_yscale("symlog", linthresh=10)
+            strip.set_ylim(0, top * 1.5)
+            strip.set_ylabel("skin ops", fontsize=9)
+            strip.tick_params(labelbottom=False, labelsize=8)
+            strip.grid(axis="x", visible=False)
+            label = name.upper() if name in ("lru", "nfu", "opt") else name
+            strip.set_title(f"{CROWD_TITLES.get(crowd, crowd)}, {data['agents']:,} agents, "
+                            f"{data['cache_size']} slots, paper planner, {label}\n"
+                            f"{sum(run['bakes']):,} keys baked, {sum(run['skinned']):,} agents skinned "
+                            f"in {frames} frames" + (f" (every cell as {names[0].upper()})" if column and
+                                                     run["states"] == runs[names[0]]["states"] else ""),
+                            fontsize=9.5)
+            image = np.array([[codes.index(c) for c in frame] for frame in run["states"]]).T
+            cells.imshow(image, cmap=colours, vmin=-0.5, vmax=len(codes) - 0.5, aspect="auto",
+                         interpolation="nearest", origin="upper", extent=(-0.5, frames - 0.5, keys - 0.5, -0.5))
+            cells.grid(False)
+            centres = []
+            for action in data["actions"]:
+                first, count = action["first_key"], action["keys"]
+                if first:
+                    cells.axhline(first - 0.5, color="black", lw=0.8)
+                centres.append(first + (count - 1) / 2)
+            cells.set_yticks(centres, [f"{a['name']}\n({a['keys']} keys)" for a in data["actions"]], fontsize=8)
+            cells.tick_params(axis="y", length=0)
+            if column:
+                cells.tick_params(labelleft=False)
+            else:
+                cells.set_ylabel("keyframe, by action")
+            cells.set_xlabel(f"frame ({FPS:g} fps)")
+            cells.tick_params(axis="x", labelsize=8)
+            if column == 0:
+                strip.legend(fontsize=7, loc="upper right", ncol=2, framealpha=0.8)
+    fig.legend(handles=[Patch(facecolor=RESIDENCY_COLOURS[c], edgecolor="0.5", label=STATES[c]) for c in codes],
+               loc="lower center", ncol=len(codes), fontsize=9, frameon=False, title="key state that frame",
+               title_fontsize=9)
+    fig.subplots_adjust(left=0.07, right=0.99, top=0.95, bottom=0.08)
+    path = os.path.join(out, "bench_residency.png")
+    fig.savefig(path, dpi=90)
+    written.append("bench_residency.png")
+    plt.close(fig)
 
 
 # -- the printed table -------------------------------------------------------------------------
@@ -290,6 +365,21 @@ def tables(results: dict) -> str:
                      f"{paper['uncompressed_mib']} MiB / {paper['compressed_mib']} MiB for {paper['meshes']} "
                      f"meshes of {paper['vertices']:,} vertices)\n"
                      + markdown(["what", "bytes per slot", "bytes", "MiB"], rows))
+    residency = _result(sections, "residency")
+    if residency:
+        def later_bakes(run):  # per action, keys baked after frame 0 (which fills the empty cache)
+            def bakes(a):
+                first, last = a["first_key"], a["first_key"] + a["keys"]
+                return sum(frame[first:last].count("b") for frame in run["states"][1:])
+            return ", ".join(f"{a['name']} {bakes(a)}" for a in residency["actions"])
+        rows = [[crowd, name, f"{sum(run['bakes']):,}", f"{sum(run['bakes'][1:]):,}", later_bakes(run),
+                 f"{min(run['skinned'][1:], default=0)} to {max(run['skinned'][1:], default=0)}",
+                 _fmt((sum(run["bakes"]) + sum(run["skinned"])) / residency["frames"], 1)]
+                for crowd, runs in residency["crowds"].items() for name, run in runs.items()]
+        parts.append(f"## Cache residency ({residency['agents']:,} agents, {residency['cache_size']} slots, "
+                     f"paper planner, {residency['frames']} frames; bench_residency.png)\n"
+                     + markdown(["crowd", "policy", "keys baked", "after frame 0", "after frame 0, by action",
+                                 "agents skinned per frame after frame 0", "skin ops per frame"], rows))
     planner = _result(sections, "planner")
     if planner:
         names = list(next(iter(planner["agents"].values())))

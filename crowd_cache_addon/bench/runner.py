@@ -27,6 +27,8 @@ def profile(name: str) -> dict:
         "memory": {"cache_sizes": [64, KEYS, 128]},
         "skin_ops": {"agents": 1024, "frames": 240, "crowds": ["uniform", "block"], "curves": CURVES,
                      "cache_sizes": CACHE_SIZES},
+        "residency": {"agents": 1024, "frames": 120, "crowds": ["uniform", "block"], "cache_size": 64,
+                      "curves": [("lru", "paper"), ("opt", "paper")]},
         "planner": {"agents": [1000, 10000, 100000], "planners": ["paper", "coherent"], "cache_size": 64,
                     "frames": 48},
         "blender_way": {"agents": [64, 256, 1024], "warm": 2, "frames": 8},
@@ -51,6 +53,7 @@ def profile(name: str) -> dict:
         return quick
     tiny = json.loads(json.dumps(quick))
     tiny["skin_ops"].update(agents=32, frames=8, cache_sizes=[0, 8])
+    tiny["residency"].update(agents=32, frames=8, cache_size=8)
     tiny["planner"].update(agents=[100], frames=3)
     tiny["blender_way"].update(agents=[2, 4], frames=2)
     small = {"vertex-bound": {"resolution": [16, 16], "agent_scale": 1e-4},

@@ -14,7 +14,7 @@ def add_arguments(parser):
     parser.add_argument("--replot", action="store_true",
                         help="measure nothing: redraw the plots and the table from DIR/results.json")
     parser.add_argument("--sections", default=None,
-                        help="comma-separated subset of: memory, skin_ops, planner, blender_way, "
+                        help="comma-separated subset of: memory, skin_ops, residency, planner, blender_way, "
                              "project_way, figure4, scalability (default all)")
 
 

@@ -7,7 +7,7 @@ import sys
 
 from conftest import ROOT
 
-SECTIONS = {"memory", "skin_ops", "planner", "blender_way", "project_way", "figure4", "scalability"}
+SECTIONS = {"memory", "skin_ops", "residency", "planner", "blender_way", "project_way", "figure4", "scalability"}
 
 
 def test_tiny_bench_writes_results(tmp_path):
@@ -33,6 +33,10 @@ def test_tiny_bench_writes_results(tmp_path):
     # Deterministic: without a cache every agent is skinned every frame.
     for crowd in sections["skin_ops"]["crowds"].values():
         assert all(curve[0]["skin_ops"] == 32 for curve in crowd["curves"].values())
+    residency = sections["residency"]
+    assert set(residency["crowds"]) == {"uniform", "block"}
+    for runs in residency["crowds"].values():
+        assert all(len(run["states"]) == residency["frames"] for run in runs.values())
     assert sections["memory"]["paper_case"]["mib"] == 128 * 2100 * 16 / 2**20
     assert all(r["deforms"] for r in sections["blender_way"]["agents"].values())
     for config in sections["scalability"]["configurations"].values():
@@ -41,6 +45,6 @@ def test_tiny_bench_writes_results(tmp_path):
 
     assert {t["name"].split(",")[0] for t in results["targets"]} >= {"warm cache (8 slots) vs skinning"}
     for plot in ("bench_figure4.png", "bench_skin_ops.png", "bench_scalability.png", "bench_blender.png",
-                 "bench_planner.png"):
+                 "bench_planner.png", "bench_residency.png"):
         assert plot in results["plots"] and (tmp_path / plot).stat().st_size > 0
     assert "## Targets" in done.stdout

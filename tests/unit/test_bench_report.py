@@ -50,3 +50,27 @@ def test_profiles_differ_in_sizes_not_in_sections():
     assert full["blender_way"]["agents"] == [64, 256, 1024]
     assert full["planner"]["agents"] == [1000, 10000, 100000]
     assert quick["figure4"]["agents"] < full["figure4"]["agents"]
+
+
+def test_residency_section_and_picture(tmp_path):
+    from crowd_cache_addon.bench import residency
+
+    params = runner.profile("full")["residency"]
+    assert params["cache_size"] == 64 and params["agents"] == 1024 and params["crowds"] == ["uniform", "block"]
+    result = residency.residency(dict(params, frames=24))
+    for runs in result["crowds"].values():
+        assert set(runs) == {"lru", "opt"}
+        for run in runs.values():
+            assert len(run["states"]) == len(run["bakes"]) == 24
+            for frame, bakes in zip(run["states"], run["bakes"]):
+                assert len(frame) == 117 and set(frame) <= set(residency.STATES)
+                assert frame.count("b") == bakes and frame.count("r") + bakes <= 64
+            assert run["bakes"][0] == 64 and "e" not in run["states"][0]  # frame 0 fills the empty cache
+    # What docs/cache-policies.md reads: on the uniform crowd OPT's cells are LRU's; not on the block crowd.
+    uniform, block = result["crowds"]["uniform"], result["crowds"]["block"]
+    assert uniform["lru"]["states"] == uniform["opt"]["states"]
+    assert sum(block["opt"]["bakes"]) < sum(block["lru"]["bakes"])
+    sections = {"residency": {"result": result}}
+    assert report.plots(sections, str(tmp_path)) == ["bench_residency.png"]
+    assert (tmp_path / "bench_residency.png").stat().st_size > 10_000
+    assert "## Cache residency (1,024 agents, 64 slots" in report.tables({"sections": sections})

@@ -80,6 +80,9 @@ class CROWD_CACHE_PT_main(_CrowdPanel, bpy.types.Panel):
             layout.label(text=problem, icon='ERROR')
         elif rt is None or rt.dirty:
             layout.label(text="Building on the next redraw (or press Rebuild)", icon='INFO')
+        elif rt.character is not None:  # drawn, but the rig lost something on the way (trimmed weights...)
+            for warning in rt.character.warnings:
+                layout.label(text=warning, icon='INFO')
         row = layout.row(align=True)
         row.operator("crowd_cache.rebuild", icon='FILE_REFRESH')
         row.operator("crowd_cache.clear_cache", icon='TRASH')

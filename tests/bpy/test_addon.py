@@ -531,3 +531,18 @@ def test_convert_cancelled_or_failing_halfway_keeps_nothing(demo_crowd, monkeypa
     assert bpy.ops.crowd_cache.convert_to_objects() == {'FINISHED'}
     parts = character_meshes(crowd.character, scene)
     assert len(set(bpy.data.objects) - before[0]) == 3 * (1 + len(parts))
+
+
+def test_the_panel_shows_what_extraction_warned_about(empty_file):
+    scene = empty_file
+    arm = build_demo(scene, name="Hero")
+    body = next(ob for ob in scene.objects if ob.parent is arm and ob.type == 'MESH')
+    for group in body.vertex_groups:  # vertex 0 loses every weight: it will be bound to the root
+        group.remove([0])
+    crowd = api.add_crowd(scene, arm, "demo")
+    api.rebuild_crowd(scene, crowd)
+    draw_handler.draw_crowds(bpy.context)
+    warnings = state.runtime(scene, crowd).character.warnings
+    assert any("no" in w and body.name in w for w in warnings), warnings
+    infos = [line[1] for line in _draw_panels(bpy.context) if line[0] == "label" and line[2] == 'INFO']
+    assert infos == warnings

@@ -63,20 +63,11 @@ def _poisson_pmf(lam: np.ndarray, top: int) -> np.ndarray:
     return p
 
 
-def _normal_cdf(x):
-    x = np.asarray(x, dtype=np.float64)
-    # Abramowitz-Stegun 7.1.26 erf, |error| < 1.5e-7: plenty for a forecast.
-    z = np.abs(x) / np.sqrt(2.0)
-    u = 1.0 / (1.0 + 0.3275911 * z)
-    poly = u * (0.254829592 + u * (-0.284496736 + u * (1.421413741 + u * (-1.453152027 + u * 1.061405429))))
-    erf = 1.0 - poly * np.exp(-z * z)
-    return 0.5 * (1.0 + np.sign(x) * erf)
-
-
 class _Model:
     """The per-bin and per-key distributions for one (table, N, weights); any C reuses them."""
 
-    def __init__(self, table: ActionTable, agents: int, weights=None, speed: float = 1.0, fps: float = 24.0):
+    def __init__(self, table: ActionTable, agents: int, weights=None, speed: float = 1.0,
+                 fps: float = 24.0):
         w = np.ones(len(table)) if weights is None else np.asarray(weights, dtype=np.float64)
         w = w / w.sum()
         bins_per_action = table.keyframe_counts - 1
@@ -110,7 +101,7 @@ class _Model:
         self.key_cdf = Fk
         self.key_pmf = np.diff(np.concatenate([np.zeros((len(Fk), 1)), Fk], axis=1), axis=1)
         self.key_delta = np.array([self.delta[bs].mean() * self.lam[bs].mean() for bs in key_bins])
-        # Mean and variance of G_>(t) = #keys with value > t; adjacent keys of one action share a bin.
+        # Mean and variance of G_>(t) = #keys with value > t (adjacent keys share a bin).
         above = 1.0 - Fk
         self.g_mean = above.sum(axis=0)
         var = (Fk * above).sum(axis=0)
@@ -142,7 +133,7 @@ class _Model:
         d = np.maximum(self.ties, 1e-9)[:, None]
         frac = np.clip((capacity - g) / d, 0.0, 1.0)
         phi = (frac * wz).sum(axis=1)
-        phi[0] = 0.0 if capacity < self.table.key_count else 1.0  # keys of empty bins are never required
+        phi[0] = 0.0  # keys whose bins are empty are never required
         return phi
 
     def predict(self, capacity: int) -> Forecast:
@@ -207,13 +198,14 @@ def main(argv=None):
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agents", type=int, nargs="+", default=[1024, 10000])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[8, 16, 24, 32, 48, 64, 80, 96, 104, 112, 117])
+    parser.add_argument("--sizes", type=int, nargs="+",
+                        default=[8, 16, 24, 32, 48, 64, 80, 96, 104, 112, 117])
     parser.add_argument("--frames", type=int, default=240)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1])
     args = parser.parse_args(argv)
     table = action_table()
-    print(f"paper planner, LRU, scatter crowds (speed 1.0, offsets uniform), 24 fps, {args.frames} frames "
-          f"(frame 0 left out), seeds {args.seeds}; per frame")
+    print(f"paper planner, LRU, scatter crowds (speed 1.0, offsets uniform), 24 fps, "
+          f"{args.frames} frames (frame 0 left out), seeds {args.seeds}; per frame")
     print("| agents | slots | skinned, predicted | skinned, simulated | error | bakes, predicted "
           "| bakes, simulated | skin ops, predicted | skin ops, simulated | error |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -226,8 +218,9 @@ def main(argv=None):
             err = (f.skinned - sk) / sk if sk else 0.0
             ops, sops = f.skin_ops, sk + bk
             err_ops = (ops - sops) / sops if sops else 0.0
-            print(f"| {n:,} | {c} | {f.skinned:,.1f} | {sk:,.1f} | {100 * err:+.1f} % | {f.bakes:.1f} | {bk:.1f} "
-                  f"| {ops:,.1f} | {sops:,.1f} | {100 * err_ops:+.1f} % |")
+            print(f"| {n:,} | {c} | {f.skinned:,.1f} | {sk:,.1f} | {100 * err:+.1f} % "
+                  f"| {f.bakes:.1f} | {bk:.1f} | {ops:,.1f} | {sops:,.1f} "
+                  f"| {100 * err_ops:+.1f} % |")
 
 
 if __name__ == "__main__":

@@ -22,8 +22,9 @@ SEEDS = (1, 2, 3)
     (1024, 48, [4, 1, 1, 1, 1]),
 ])
 def test_predicted_skinned_agents_match_the_planner(agents, capacity, weights):
-    simulated = np.mean([simulate_mean(TABLE, agents, capacity, frames=48, seed=s, weights=weights)[0]
-                         for s in SEEDS])
+    runs = [simulate_mean(TABLE, agents, capacity, frames=48, seed=s, weights=weights)
+            for s in SEEDS]
+    simulated = np.mean([skinned for skinned, _ in runs])
     predicted = forecast(TABLE, agents, capacity, weights=weights)
     assert predicted.skinned == pytest.approx(simulated, rel=0.10)
     assert predicted.blended + predicted.skinned == pytest.approx(agents)

@@ -244,6 +244,30 @@ def cache_bytes(scene, crowd) -> int:
     return int(crowd.cache_size) * vertices * BYTES_PER_ENTRY
 
 
+SUGGESTION_TARGET = 0.1  # skinning operations per frame, as a share of the agents
+
+
+def suggested_cache_size(scene, crowd) -> int | None:
+    """The smallest cache size the forecast (core/forecast.py) expects to keep a random crowd of
+    this one's size and action weights at most SUGGESTION_TARGET skinned per frame; None before
+    the crowd is built. Remembered per setting, so a panel redraw costs nothing."""
+    from .core.forecast import suggest_cache_size
+    from .ui import state
+    from .ui.sources import action_weights
+
+    rt = state.peek(scene, crowd)
+    if rt is None or rt.library is None:
+        return None
+    agents = len(rt.agents) if rt.agents is not None else int(crowd.agent_count)
+    weights = action_weights(crowd)
+    if len(weights) != len(rt.library.actions) or not weights.sum() > 0:
+        weights = None
+    key = (agents, None if weights is None else tuple(weights), rt.key)
+    if rt.suggestion[:1] != (key,):
+        rt.suggestion = (key, suggest_cache_size(rt.library.table, agents, SUGGESTION_TARGET, weights))
+    return rt.suggestion[1]
+
+
 def agent_limit(max_texture_size: int | None = None) -> int:
     """The most agents one crowd can have: their placements fill rows of one texture, at most
     max_texture_size rows (default: the conservative 16384 every supported GPU reaches)."""

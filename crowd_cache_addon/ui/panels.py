@@ -133,6 +133,10 @@ class CROWD_CACHE_PT_cache(_CrowdSubPanel, bpy.types.Panel):
         row = layout.row()
         row.prop(crowd, "cache_size")
         row.label(text=_megabytes(api.cache_bytes(context.scene, crowd)))
+        suggested = api.suggested_cache_size(context.scene, crowd)
+        if suggested is not None:
+            layout.label(text=f"Suggested: {suggested} slots (random crowd, at most "
+                              f"{api.SUGGESTION_TARGET:.0%} skinned per frame)")
         layout.prop(crowd, "policy")
         if crowd.policy == 'OPT':
             layout.prop(crowd, "lookahead")

@@ -546,3 +546,20 @@ def test_the_panel_shows_what_extraction_warned_about(empty_file):
     assert any("no" in w and body.name in w for w in warnings), warnings
     infos = [line[1] for line in _draw_panels(bpy.context) if line[0] == "label" and line[2] == 'INFO']
     assert infos == warnings
+
+
+def test_the_cache_panel_suggests_a_size_from_the_forecast(demo_crowd):
+    from crowd_cache_addon.core.forecast import suggest_cache_size
+
+    scene, crowd = demo_crowd
+    draw_handler.draw_crowds(bpy.context)
+    rt = state.runtime(scene, crowd)
+    expected = suggest_cache_size(rt.library.table, 200, api.SUGGESTION_TARGET,
+                                  [item.weight for item in crowd.actions])
+    assert 0 < expected <= rt.library.table.key_count
+    labels = [line[1] for line in _draw_panels(bpy.context) if line[0] == "label"]
+    assert f"Suggested: {expected} slots (random crowd, at most 10% skinned per frame)" in labels
+    crowd.agent_count = 2000  # the suggestion follows the crowd's settings
+    draw_handler.draw_crowds(bpy.context)
+    assert api.suggested_cache_size(scene, crowd) == suggest_cache_size(
+        rt.library.table, 2000, api.SUGGESTION_TARGET, [item.weight for item in crowd.actions])

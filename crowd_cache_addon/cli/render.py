@@ -150,13 +150,17 @@ def run(args) -> int:
     cpu = "n/a" if s["median_cpu_ms"] is None else f"{s['median_cpu_ms']:.2f} ms"
     gpu = "n/a" if s["median_gpu_ms"] is None else f"{s['median_gpu_ms']:.1f} ms"
     print(
-        f"{s['frames']} frames of {stats['agents']} agents ({stats['mode']}, "
+        f"{_frames(s['frames'])} of {stats['agents']} agents ({stats['mode']}, "
         f"cache {stats['cache']['size']}, {stats['policy']}/{stats['planner']}) -> {args.out}: "
         f"skin ops {s['skin_ops']}, "
         f"bakes {s['cache_updates']}, median cpu {cpu}, gpu {gpu}",
         file=results(),
     )
     return 0
+
+
+def _frames(count: int) -> str:
+    return f"{count} frame" if count == 1 else f"{count} frames"
 
 
 def check_shot_outputs(args, inputs) -> tuple[str, str | None, str | None]:
@@ -214,7 +218,7 @@ def _render_saved_shot(args, frames) -> bool:
     )
     written = f" and {args.movie}" if args.movie else ""
     print(
-        f"{len(stats['per_frame'])} frames of shot '{stats['scene']}' "
+        f"{_frames(len(stats['per_frame']))} of shot '{stats['scene']}' "
         f"({', '.join(stats['crowds']) or 'no shown crowd'}) through "
         f"'{stats['camera']}' -> {args.out}{written}",
         file=results(),

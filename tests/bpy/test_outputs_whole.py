@@ -212,7 +212,7 @@ def test_stdout_carries_results_only(tmp_path):
         timeout=120,
     )
     assert render.returncode == 0, render.stderr
-    assert render.stdout.count("\n") == 1 and render.stdout.startswith("1 frames of 4 agents")
+    assert render.stdout.count("\n") == 1 and render.stdout.startswith("1 frame of 4 agents")
     exported = subprocess.run(
         command("export-texture", source, "--out", tmp_path / "t.exr"),
         cwd=ROOT,

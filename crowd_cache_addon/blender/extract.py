@@ -229,7 +229,10 @@ class Rig:
             raise _deforms_no_mesh(armature)
         for problem in binding.problems(self.bindings):
             raise CharacterError(problem)
-        self.world0 = np.array(armature.matrix_world, dtype=np.float64)
+        # Evaluated, not the object's own matrix_world: right after an undo or redo that one can
+        # still be stale (docs/characters.md).
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        self.world0 = np.array(armature.evaluated_get(depsgraph).matrix_world, dtype=np.float64)
         scale = np.linalg.norm(self.world0[:3, :3], axis=0)
         if scale.min() <= 1e-8 * max(scale.max(), 1e-30):
             raise CharacterError(
@@ -336,7 +339,7 @@ class Rig:
                     f"mesh '{ob.name}': has no {'faces' if count else 'vertices'}, left out"
                 )
                 continue
-            world = np.array(ob.matrix_world, dtype=np.float64)
+            world = np.array(ob.evaluated_get(depsgraph).matrix_world, dtype=np.float64)
             if part.follows == BONE:  # rigid: undo the bone's current pose so S_b(0) puts it back
                 world = np.linalg.inv(current[self.bone_index[part.bone]]) @ world
             tris = geometry.triangles

@@ -47,6 +47,11 @@ def placement(positions, yaw=None, scale=None) -> np.ndarray:
     return m.astype(np.float32)
 
 
+def grid_side(count: int) -> int:
+    """Agents per row of scatter's square grid."""
+    return max(1, int(np.ceil(np.sqrt(max(count, 1)))))
+
+
 def scatter(
     table: ActionTable,
     count: int,
@@ -76,7 +81,7 @@ def scatter(
     durations = np.array([a.duration for a in table.actions])[action]
     offset = rng.random(count) * durations * offset_randomness
     speed = lo + (hi - lo) * rng.random(count)
-    side = max(1, int(np.ceil(np.sqrt(count))))
+    side = grid_side(count)
     ij = np.stack([np.arange(count) % side, np.arange(count) // side], axis=1).astype(np.float64)
     xy = (ij - (side - 1) / 2.0 + rng.uniform(-0.25, 0.25, (count, 2))) * spacing
     positions = np.concatenate([xy, np.zeros((count, 1))], axis=1)

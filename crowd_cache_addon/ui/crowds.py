@@ -34,6 +34,9 @@ def add_crowd(scene, character=None, name: str = "Crowd"):
         crowd_settings.character = character
         for action, _slot in armature_actions(character):
             crowd_settings.actions.add().action = action
+        meshes = [part.object for part in character_meshes(character, scene)]
+        if meshes:  # the scatter follows the character's size (docs/user-guide.md)
+            crowd_settings.area = sources.scatter_area(meshes, crowd_settings.agent_count)
     return crowd_settings
 
 

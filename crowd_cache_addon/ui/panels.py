@@ -35,12 +35,13 @@ class CROWD_CACHE_UL_crowds(bpy.types.UIList):
 
 
 class CROWD_CACHE_UL_actions(bpy.types.UIList):
-    def draw_item(self, context, layout, data, item, _icon, _active_data, _active_prop, index):
-        row = layout.row(align=True)
-        row.prop(item, "action", text="")
+    """Action names and weights; the rest of the selected action is under the list, since more
+    in each row leaves too little room for names at the default sidebar width."""
+
+    def draw_item(self, _context, layout, _data, item, _icon, _active_data, _active_prop, _index):
+        row = layout.split(factor=0.7, align=True)
+        row.label(text=item.action.name if item.action else "(no action)", icon="ACTION")
         row.prop(item, "weight", text="")
-        row.prop(item, "motion", text="")
-        row.label(text=crowds.travel_label(context.scene, data, index))
 
 
 class _CrowdPanel:
@@ -125,6 +126,15 @@ class CROWD_CACHE_PT_character(_CrowdSubPanel, bpy.types.Panel):
         column.operator("crowd_cache.remove_action", icon="REMOVE", text="")
         if 0 <= crowd_settings.active_action < len(crowd_settings.actions):
             item = crowd_settings.actions[crowd_settings.active_action]
+            layout.prop(item, "action")
+            layout.prop(item, "motion")
+            row = layout.split(factor=0.4)
+            row.label(text="Travel")
+            row.label(
+                text=crowds.travel_label(
+                    context.scene, crowd_settings, crowd_settings.active_action
+                )
+            )
             row = layout.row(align=True)
             row.prop(item, "use_speed_range")
             sub = row.row(align=True)
@@ -169,16 +179,14 @@ class CROWD_CACHE_PT_cache(_CrowdSubPanel, bpy.types.Panel):
         row.prop(crowd_settings, "cache_size")
         row.label(text=_megabytes(crowds.cache_bytes(context.scene, crowd_settings)))
         suggested = crowds.suggested_cache_size(context.scene, crowd_settings)
-        if suggested is not None:
-            layout.label(
-                text=f"Suggested: {suggested} slots (random crowd, at most "
-                f"{crowds.SUGGESTION_TARGET:.0%} skinned per frame)"
-            )
+        if suggested is not None:  # short lines: one long line is cut at the default width
+            column = layout.column(align=True)
+            column.label(text=f"Suggested: {suggested} slots")
+            column.label(text=f"(at most {crowds.SUGGESTION_TARGET:.0%} skinned per frame)")
             rt = state.peek(context.scene, crowd_settings)
             if rt is not None and rt.dispersion > crowds.IN_STEP:
-                layout.label(
-                    text="Agents move in step, not at random: fewer slots may do", icon="INFO"
-                )
+                column.label(text="Agents move in step:", icon="INFO")
+                column.label(text="fewer slots may do")
         layout.prop(crowd_settings, "policy")
         if crowd_settings.policy == "OPT":
             layout.prop(crowd_settings, "lookahead")
@@ -205,10 +213,11 @@ class CROWD_CACHE_PT_stats(_CrowdSubPanel, bpy.types.Panel):
             ("Memory", _megabytes(stats.get("bytes_resident", 0))),
             ("Time", f"{stats['ms']:.2f} ms" if "ms" in stats else placeholder),
         )
-        grid = self.layout.grid_flow(columns=2, even_columns=True)
-        for label, value in rows:
-            grid.label(text=label)
-            grid.label(text=str(value))
+        column = self.layout.column(align=True)
+        for label, value in rows:  # one row per figure: label on the left, value on the right
+            row = column.split(factor=0.5)
+            row.label(text=label)
+            row.label(text=str(value))
 
 
 class CROWD_CACHE_PT_tools(_CrowdSubPanel, bpy.types.Panel):

@@ -19,13 +19,24 @@ import numpy as np
 
 from ..blender import timeprobe
 from ..core import locomotion
-from ..core.crowd import Crowd, scatter
+from ..core.crowd import Crowd, grid_side, scatter
 from ..core.errors import CrowdCacheError
+
+SPACING_PER_SIZE = 1.4  # a scatter's grid step, in character sizes: 2 m for a 1.46 m CesiumMan
+
+
+def scatter_area(meshes, count: int) -> float:
+    """Side of the square that scatters `count` agents SPACING_PER_SIZE character sizes apart,
+    the size being the largest side of the meshes' world-space bounding box: a character modelled
+    in centimetres gets a square a hundred times wider, not overlapping giants."""
+    corners = [np.asarray(obj.matrix_world) @ np.c_[obj.bound_box, np.ones(8)].T for obj in meshes]
+    points = np.concatenate(corners, axis=1)[:3]
+    size = float((points.max(axis=1) - points.min(axis=1)).max())
+    return SPACING_PER_SIZE * size * grid_side(count)
 
 
 def _spacing(crowd_settings) -> float:
-    side = max(1, int(np.ceil(np.sqrt(max(int(crowd_settings.agent_count), 1)))))
-    return float(crowd_settings.area) / side
+    return float(crowd_settings.area) / grid_side(int(crowd_settings.agent_count))
 
 
 def scatter_crowd(crowd_settings, table) -> Crowd:

@@ -11,13 +11,15 @@ import pathlib
 import re
 import sys
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))  # guitest
 
-import bpy  # noqa: E402
-import guitest  # noqa: E402
-from guitest import check, op  # noqa: E402
+import bpy
+import guitest
+from guitest import check, op
 
-ELIDED = re.compile(r"[A-Za-z].*(\.\.\.|…)|(\.\.\.|…).*[A-Za-z]")
+# Blender elides a label or name that does not fit with an ellipsis, which tesseract reads as
+# two or three dots; a line of dots alone is a list's resize grip.
+ELIDED = re.compile(r"[A-Za-z].*(\.\.|…)|(\.\.|…).*[A-Za-z]")
 
 
 def cut_off(lines, where) -> list[str]:
@@ -25,33 +27,9 @@ def cut_off(lines, where) -> list[str]:
     return [f"{where}: lines cut off at the default sidebar width: {cut}"] if cut else []
 
 
-def statistics_problems(lines, stats) -> list[str]:
-    problems = []
-    for label, pattern in statistics_expected(stats).items():
-        found = [line["text"] for line in lines if line["text"].startswith(label + " ")]
-        if len(found) != 1 or not re.fullmatch(pattern, found[0][len(label) + 1 :]):
-            problems.append(f"Statistics: expected one line '{label} {pattern}', read {found}")
-    return problems
-
-
-def statistics_expected(stats):
-    """What each Statistics row must read for these figures (a pattern for the ones that
-    change on every redraw)."""
-    return {
-        "Agents": re.escape(str(stats["agents"])),
-        "Blended": re.escape(str(stats["blended"])),
-        "Skinned": re.escape(str(stats["skinned"])),
-        "Bakes": re.escape(str(stats["cache_updates"])),
-        "Hit rate": re.escape(f"{stats['hit_rate']:.0%}"),
-        "Memory": r"\d+\.\d MB",
-        "Time": r"\d+\.\d\d ms",
-    }
-
-
 def steps():
     yield from guitest.install_extension()
-    bpy.context.preferences.view.ui_scale = 2.0
-    yield from guitest.open_crowd_tab()
+    yield from guitest.readable_crowd_tab()
     ui = guitest.sidebar()
     guitest.record["sidebar_width_px"] = ui.width
 
@@ -71,15 +49,15 @@ def steps():
     lines = guitest.ocr(ui, "crowd_tab_closed_tools")
     tools = guitest.find_word(lines, "Tools")
     check(tools is not None, "no Tools sub-panel header in the Crowd tab")
-    guitest.click(ui, *tools)  # open the one sub-panel that starts closed
+    yield from guitest.click(ui, *tools)  # open the one sub-panel that starts closed
     yield from guitest.redraws(1)
     yield 0.5
 
     stats = dict(guitest.runtime(crowd).stats)
     lines = guitest.ocr(ui, "crowd_tab")
-    problems += cut_off(lines, "the Crowd tab") + statistics_problems(lines, stats)
+    problems += cut_off(lines, "the Crowd tab") + guitest.statistics_problems(lines, stats)
     check(not problems, "; ".join(problems))
-    suggested = guitest.addon().api.suggested_cache_size(bpy.context.scene, crowd)
+    suggested = guitest.addon("api").suggested_cache_size(bpy.context.scene, crowd)
     check(suggested is not None, "no suggested cache size once the crowd is built")
     check(
         any(re.search(rf"Suggested.*\b{suggested} slots", line["text"]) for line in lines),
@@ -87,12 +65,15 @@ def steps():
     )
     text = "\n".join(line["text"] for line in lines)
     for label in ("Character", "Agents", "Keyframe Cache", "Statistics", "Tools"):
-        check(re.search(rf"^\W*{label}$", text, re.MULTILINE), f"no '{label}' sub-panel header")
+        check(
+            re.search(rf"^.{{0,4}}\b{label}$", text, re.MULTILINE), f"no '{label}' sub-panel header"
+        )
+    words = " ".join(text.split())  # tesseract may break a button's text over two lines
     for button in ("Export Animation Texture", "Convert to Objects", "Benchmark"):
-        check(button in text, f"the Tools sub-panel shows no '{button}' button")
+        check(button in words, f"the Tools sub-panel shows no '{button}' button")
 
     bpy.context.preferences.view.ui_scale = 1.0  # as a user sees it, for the record
-    yield 1.0
+    yield 3.0  # the panels slide to their new places
     guitest.screenshot("crowd_tab_scale_1")
 
 

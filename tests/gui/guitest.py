@@ -24,9 +24,11 @@ from xdotool. Blender's offscreen screenshot operator gives black images under X
 from __future__ import annotations
 
 import contextlib
+import importlib
 import json
 import os
 import pathlib
+import re
 import subprocess
 import sys
 import time
@@ -118,10 +120,12 @@ def in_view3d():
         yield
 
 
-def op(operator, *args, **kwargs):
-    """Run an operator in the 3D view, as from its menu or button; it must finish."""
+def op(operator, invoke: bool = False, undo: bool = False, **kwargs):
+    """Run an operator in the 3D view, as from its menu or button; it must finish (or start
+    running modal). invoke: as a click does (INVOKE_DEFAULT); undo: push an undo step, as the
+    interface does for operators that have one (Python calls push none by default)."""
     with in_view3d():
-        result = operator(*args, **kwargs)
+        result = operator("INVOKE_DEFAULT" if invoke else "EXEC_DEFAULT", undo, **kwargs)
     check(
         result & {"FINISHED", "RUNNING_MODAL"},
         f"{operator.idname_py()} returned {sorted(result)}",
@@ -138,13 +142,15 @@ def wait_until(condition, what: str, timeout: float = 30.0, step: float = 0.1):
 
 
 def redraws(count: int = 2, timeout: float = 30.0):
-    """Wait until the add-on's draw callback has run `count` more times."""
-    counters = addon().ui.state.counters
+    """Wait until the add-on's draw callback has run `count` more times (asking the 3D view to
+    redraw again now and then: a request made while the screen changes can be dropped)."""
+    counters = addon("ui.state").counters
     target = counters["draw_calls"] + count
-    view3d()[1].tag_redraw()
-    yield from wait_until(
-        lambda: counters["draw_calls"] >= target, "the viewport to redraw", timeout
-    )
+    deadline = time.perf_counter() + timeout
+    while counters["draw_calls"] < target:
+        check(time.perf_counter() < deadline, f"waited {timeout:.0f} s for the 3D view to redraw")
+        view3d()[1].tag_redraw()
+        yield 0.25
 
 
 def screen_point(region, x: float, y: float) -> tuple[int, int]:
@@ -157,8 +163,32 @@ def xdotool(*args):
     subprocess.run(["xdotool", *map(str, args)], check=True)
 
 
-def click(region, x: float, y: float):
-    xdotool("mousemove", *screen_point(region, x, y), "click", "1")
+def hover(region, x: float, y: float):
+    xdotool("mousemove", *screen_point(region, x, y))
+
+
+def click(region, x: float, y: float, *keys: str):
+    """A left click at region pixels (x, y), with modifier keys held (e.g. "ctrl"); use as
+    `yield from click(...)`."""
+    hover(region, x, y)
+    yield 0.3  # Blender must see the pointer there first
+    for key in keys:
+        xdotool("keydown", key)
+    xdotool("click", "1")
+    for key in reversed(keys):
+        xdotool("keyup", key)
+
+
+def type_into(region, x: float, y: float, text: str):
+    """Edit the number or text field at (x, y) as a user does: double-click, select all, type,
+    Enter (use as `yield from type_into(...)`)."""
+    hover(region, x, y)
+    yield 0.3  # Blender must see the pointer there first
+    xdotool("click", "--repeat", "2", "1")
+    yield 0.3
+    xdotool("key", "ctrl+a")
+    xdotool("type", text)
+    xdotool("key", "Return")
 
 
 # --- pictures ------------------------------------------------------------------------------------
@@ -185,12 +215,24 @@ def grab(region=None) -> np.ndarray:
     return pixels[top : top + region.height, left : left + region.width]
 
 
+def grab_view() -> np.ndarray:
+    """The 3D view's own pixels: its region left of the sidebar, which overlaps it and changes
+    with what the panels show."""
+    view = view3d()[2]
+    pixels = grab(view)
+    ui = sidebar()
+    if ui.width > 1 and view3d()[1].spaces.active.show_region_ui:
+        pixels = pixels[:, : max(0, ui.x - view.x)]
+    return pixels
+
+
 # --- the extension and characters ----------------------------------------------------------------
 
 
-def addon():
-    """The installed add-on's package (crowd_cache_addon inside the extension)."""
-    return sys.modules[MODULE].crowd_cache_addon
+def addon(module: str = ""):
+    """The installed add-on's package (crowd_cache_addon inside the extension), or one of its
+    modules by dotted name ("blender.demo_character")."""
+    return importlib.import_module(".".join(filter(None, (MODULE, "crowd_cache_addon", module))))
 
 
 def install_extension():
@@ -209,10 +251,48 @@ def install_extension():
 def import_character(name: str):
     """Import a shared character with File > Import > glTF; returns its armature."""
     before = set(bpy.data.objects)
-    op(bpy.ops.import_scene.gltf, filepath=str(CHARACTERS[name]))
+    op(bpy.ops.import_scene.gltf, undo=True, filepath=str(CHARACTERS[name]))
     armatures = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
     check(len(armatures) == 1, f"{name}: expected one armature, got {len(armatures)}")
     return armatures[0]
+
+
+def delete_startup_cube():
+    """The startup file's cube would stand among the agents: delete it, as a user would."""
+    cube = bpy.data.objects.get("Cube")
+    if cube is not None:
+        select_only(cube)
+        op(bpy.ops.object.delete, undo=True)
+
+
+def add_crowd(character):
+    """Select the character's armature and press + in the Crowd tab; returns the new crowd."""
+    select_only(character)
+    op(bpy.ops.crowd_cache.add_crowd, undo=True)
+    settings = bpy.context.scene.crowd_cache
+    return settings.crowds[settings.active_index]
+
+
+def frame_crowd(crowd, distance: float = 1.0):
+    """Point the 3D view at the whole crowd (View All knows only objects, not the crowd)."""
+    region_3d = view3d()[1].spaces.active.region_3d
+    region_3d.view_location = (0.0, 0.0, 0.0)
+    region_3d.view_distance = distance * 1.2 * max(crowd.area, 1e-3)
+    view3d()[1].spaces.active.clip_end = max(1000.0, 10.0 * crowd.area)
+    view3d()[1].spaces.active.clip_start = max(0.01, crowd.area / 10000.0)
+
+
+def crowd_pixels(crowd) -> int:
+    """How many pixels of the 3D view the crowd covers: the view with the crowd shown against
+    the same view with it hidden (use as `n = yield from crowd_pixels(crowd)`)."""
+    yield from redraws()
+    shown = grab_view().astype(np.int16)
+    crowd.enabled = False
+    yield from redraws()
+    hidden = grab_view().astype(np.int16)
+    crowd.enabled = True
+    yield from redraws()
+    return int(np.count_nonzero(np.abs(shown - hidden).max(axis=2) > 8))
 
 
 def select_only(obj):
@@ -222,7 +302,7 @@ def select_only(obj):
 
 
 def runtime(crowd):
-    return addon().ui.state.peek(bpy.context.scene, crowd)
+    return addon("ui.state").peek(bpy.context.scene, crowd)
 
 
 def crowd_drawn(crowd):
@@ -257,10 +337,23 @@ def open_crowd_tab():
     check(False, f"the sidebar never showed the Crowd tab (it shows {ui.active_panel_category})")
 
 
+def readable_crowd_tab():
+    """The Crowd tab at twice the UI scale, its 3D view maximised (Ctrl+Space) so that the
+    sidebar gets the window's height: what ocr() reads best. Scripts that use it ask for a tall
+    screen (`# gui-screen: 1200x2300`) to fit every sub-panel."""
+    bpy.context.preferences.view.ui_scale = 2.0
+    # An opaque sidebar: through a transparent one the grid and the crowd garble the text.
+    bpy.context.preferences.system.use_region_overlap = False
+    op(bpy.ops.screen.screen_full_area)
+    yield 0.5
+    yield from open_crowd_tab()
+
+
 def ocr(region, name: str) -> list[dict]:
     """The text lines tesseract reads in a screenshot of `region` (saved as out/gui/<name>.png),
     top to bottom: {"text": ..., "words": [(word, x, y)]}, x and y in region pixels (origin at
-    its bottom left). Light text on a dark theme: the crop is turned grey and negated first."""
+    its bottom left). Light text on a dark theme: the crop is turned grey, negated and made black
+    and white first (enlarging it made tesseract read Blender's 3 as 5)."""
     path = screenshot(name)
     left, top = screen_point(region, 0, region.height)
     crop = OUT / f"{name}_ocr.png"
@@ -270,9 +363,12 @@ def ocr(region, name: str) -> list[dict]:
             str(path),
             "-crop",
             f"{region.width}x{region.height}+{left}+{top}",
+            "+repage",
             "-colorspace",
             "gray",
             "-negate",
+            "-threshold",
+            "50%",
             str(crop),
         ],
         check=True,
@@ -306,3 +402,40 @@ def find_word(lines, word: str):
             if text == word:
                 return x, y
     return None
+
+
+def statistics_problems(lines, stats) -> list[str]:
+    """What is wrong with the Statistics rows read in `lines` for the add-on's figures `stats`:
+    each must read "label value" on a line of its own ([] when all do). tesseract misreads a digit
+    now and then (3 for 5, 715% for 75%): a value may differ from the figure by one character."""
+    expected = {
+        "Agents": str(stats["agents"]),
+        "Blended": str(stats["blended"]),
+        "Skinned": str(stats["skinned"]),
+        "Bakes": str(stats["cache_updates"]),
+        "Hit rate": f"{stats['hit_rate']:.0%}",
+        "Memory": re.compile(r"\d+\.\d MB"),  # these two change on every redraw: their form
+        "Time": re.compile(r"\d+\.\d\d ms"),
+    }
+    problems = []
+    for label, value in expected.items():
+        found = [line["text"] for line in lines if line["text"].startswith(label + " ")]
+        read = found[0][len(label) + 1 :] if len(found) == 1 else None
+        if isinstance(value, re.Pattern):
+            fits = read is not None and value.fullmatch(read)
+        else:
+            fits = read is not None and edit_distance(read, value) <= 1
+        if not fits:
+            shown = value.pattern if isinstance(value, re.Pattern) else value
+            problems.append(f"Statistics: expected one line '{label} {shown}', read {found}")
+    return problems
+
+
+def edit_distance(a: str, b: str) -> int:
+    """Levenshtein distance: insertions, deletions and substitutions turning a into b."""
+    row = list(range(len(b) + 1))
+    for i, ca in enumerate(a, 1):
+        previous, row[0] = row[0], i
+        for j, cb in enumerate(b, 1):
+            previous, row[j] = row[j], min(row[j] + 1, row[j - 1] + 1, previous + (ca != cb))
+    return row[-1]

@@ -80,6 +80,8 @@ def run_check(script: pathlib.Path, work: pathlib.Path, env: dict) -> tuple[bool
     name = script.stem
     profile = work / "profiles" / name
     shutil.copytree(work / "profiles" / "base", profile)
+    temporary = work / "tmp" / name  # Blender's temporary folder: its crash report lands here
+    temporary.mkdir(parents=True)
     result_path = OUT / f"{name}.json"
     width, height = header(script, "screen", SCREEN).split("x")
     timeout = float(header(script, "timeout", str(TIMEOUT_S)))
@@ -93,6 +95,7 @@ def run_check(script: pathlib.Path, work: pathlib.Path, env: dict) -> tuple[bool
                     env,
                     DISPLAY=display,
                     BLENDER_USER_RESOURCES=str(profile),
+                    TMPDIR=str(temporary),
                     CROWD_CACHE_GUI_RESULT=str(result_path),
                 ),
                 cwd=work,
@@ -107,6 +110,8 @@ def run_check(script: pathlib.Path, work: pathlib.Path, env: dict) -> tuple[bool
     finally:
         stop(xvfb)
     seconds = time.perf_counter() - start
+    for crash in temporary.glob("*.crash.txt"):
+        shutil.copy(crash, OUT / f"{name}.crash.txt")
     try:
         result = json.loads(result_path.read_text())
     except (OSError, ValueError):

@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.requirements-installed
 BLENDER ?= blender
 PYTEST := $(PY) -m pytest -q -p no:cacheprovider
 
-.PHONY: env demo build pictures lint format test test-unit test-gl test-bpy test-blender test-matrix clean
+.PHONY: env demo build pictures lint format test test-unit test-gl test-bpy test-blender test-gui test-matrix clean
 
 env: $(STAMP)
 
@@ -52,6 +52,13 @@ test-unit: $(STAMP)
 # The same scripts inside a real Blender executable, where one exists.
 test-blender:
 	$(BLENDER) -b --factory-startup --python-exit-code 1 --python tests/blender/run.py
+
+# tests/gui/check_*.py, each in a real Blender 4.3.2 window on a virtual screen, from a Debian 13
+# root folder that the first run sets up in .gui/ (root rights and Debian's mirror needed);
+# GUI_ROOT=/path/to/root reuses another checkout's, GUI_CHECKS=name,name runs only those.
+# Screenshots, logs and results.json go to out/gui/ (docs/compatibility.md, "The real window").
+test-gui: $(STAMP)
+	setpriv --pdeathsig KILL tests/gui/run.sh
 
 # The unit, bpy and Blender-script suites on the older LTS releases, each in its own environment
 # (.venv-bpy-4.2, .venv-bpy-4.5) pinned by requirements-bpy-<version>.txt; every version runs,

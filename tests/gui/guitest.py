@@ -153,6 +153,14 @@ def redraws(count: int = 2, timeout: float = 30.0):
         yield 0.25
 
 
+def redraws_without_addon(seconds: float = 1.0):
+    """Redraw the 3D view for a while with nothing of the add-on left to count draws."""
+    deadline = time.perf_counter() + seconds
+    while time.perf_counter() < deadline:
+        view3d()[1].tag_redraw()
+        yield 0.2
+
+
 def screen_point(region, x: float, y: float) -> tuple[int, int]:
     """X screen coordinates of a point in region pixels (origin at the region's bottom left)."""
     win = window()

@@ -16,12 +16,20 @@ out="$checkout/out/gui"
 
 fail() { echo "make test-gui: $*" >&2; exit 1; }
 [ "$(id -u)" = 0 ] || fail "the GUI checks need root rights (a Debian root folder, chroot, mount namespaces); run them as root"
+for tool in unshare setpriv chroot flock realpath; do
+  command -v "$tool" >/dev/null || fail "the GUI checks need '$tool' (util-linux, coreutils), which this machine lacks"
+done
 
+# Runs share the root under a shared lock; only a set-up (a first build, a rebuild of a half-built
+# root, packages added) takes it alone, and waits for the runs using it to end.
 mkdir -p "$(dirname "$root")"
 exec 9<"$(dirname "$root")"
-flock -x 9
-bash "$checkout/tests/gui/setup_root.sh" "$root"
-flock -s 9  # set-up done: other runs may use the root beside this one, a rebuild waits
+flock -s 9
+if ! bash "$checkout/tests/gui/setup_root.sh" --complete "$root"; then
+  flock -x 9
+  setpriv --pdeathsig KILL bash "$checkout/tests/gui/setup_root.sh" "$root"
+  flock -s 9
+fi
 
 rm -rf "$out"
 mkdir -p "$out"
@@ -29,7 +37,14 @@ mkdir -p "$out"
   || fail "building the extension zip failed (see $out/build.log)"
 
 # One private mount and PID namespace for the whole run: its mounts (the checkout, ../shared,
-# /proc, /tmp) are invisible outside and vanish with it, and when its first process ends, or this
-# script is killed (--kill-child), every process inside ends too, Xvfb and Blender included.
-exec unshare --mount --pid --fork --kill-child --propagation private \
-  bash "$checkout/tests/gui/namespace.sh" "$root" "$checkout" "$shared"
+# /proc, /tmp) are invisible outside and vanish with it, and when its first process ends, every
+# process inside ends too, Xvfb and Blender included. That first process is killed when unshare
+# dies (--kill-child); unshare blocks Ctrl-C and SIGTERM while it waits, so this script kills it
+# on either, and --pdeathsig kills it if this script is killed outright (the Makefile starts this
+# script the same way, so a kill -9 of make leaves nothing running either).
+run=
+trap 'kill -KILL $run 2>/dev/null; wait; echo "tests/gui: interrupted" >&2; exit 130' INT TERM HUP
+setpriv --pdeathsig KILL unshare --mount --pid --fork --kill-child --propagation private \
+  bash "$checkout/tests/gui/namespace.sh" "$root" "$checkout" "$shared" &
+run=$!
+wait "$run"

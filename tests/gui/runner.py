@@ -117,6 +117,8 @@ def run_check(script: pathlib.Path, work: pathlib.Path, env: dict) -> tuple[bool
     except (OSError, ValueError):
         result = {}
     if result.get("passed") is True and code == 0:
+        if "Traceback" in (OUT / f"{name}.log").read_text(errors="replace"):
+            return False, "a Traceback in its log (an exception inside Blender)", seconds
         return True, "", seconds
     why = result.get("error") or "the check wrote no result (see its log)"
     return False, f"{why} (Blender exit status {code})", seconds

@@ -3,6 +3,7 @@
 # without changing anything outside that folder (docs/compatibility.md, "The real window").
 #
 #   tests/gui/setup_root.sh ROOT
+#   tests/gui/setup_root.sh --complete ROOT     (exit status 0 when ROOT is complete, else 1)
 #
 # A root whose completion marker lists every package below is reused as it is. A root without
 # the marker is half-built (an interrupted first run) and is deleted and built again; one whose
@@ -22,7 +23,9 @@ MIRROR=${GUI_MIRROR:-http://deb.debian.org/debian}
 
 fail() { echo "make test-gui: $*" >&2; exit 1; }
 
-[ $# -ge 1 ] || fail "usage: tests/gui/setup_root.sh ROOT"
+only_check=
+if [ "${1:-}" = --complete ]; then only_check=1; shift; fi  # exit 0 if complete, else 1
+[ $# -ge 1 ] || fail "usage: tests/gui/setup_root.sh [--complete] ROOT"
 root=$(realpath -m "$1")
 shift  # inside the namespace: the packages to install follow
 marker="$root/.crowd-cache-gui-root"
@@ -62,7 +65,7 @@ if [ "${CROWD_CACHE_SETUP_INSIDE:-}" = 1 ]; then
   log="$tools/apt.log"
   {
     in_root dpkg --configure -a &&
-      in_root apt-get update &&
+      in_root apt-get --error-on=any update &&
       in_root apt-get install -y "$@" &&
       in_root apt-get clean
   } >"$log" 2>&1 || fail "installing ${*} in $root failed (see $log; last line: $(tail -n 1 "$log"))"
@@ -78,6 +81,7 @@ missing=$(missing_packages | tr '\n' ' ')
 if [ -f "$marker" ] && [ -z "$missing" ]; then
   exit 0  # complete: reuse as it is
 fi
+[ -z "$only_check" ] || exit 1
 
 if [ ! -f "$marker" ] && [ -e "$root" ]; then
   busy=$(mounted_inside "$root")
@@ -95,7 +99,7 @@ if [ ! -e "$root/usr/bin/apt-get" ]; then
   printf 'deb %s %s main\n' "$MIRROR" "$SUITE" >"$tools/apt/sources.list"
   apt_private=(-o "Dir::Etc::SourceList=$tools/apt/sources.list" -o Dir::Etc::SourceParts=/dev/null
     -o "Dir::State::Lists=$tools/apt/lists" -o "Dir::Cache=$tools/apt/cache" -o Debug::NoLocking=1)
-  apt-get "${apt_private[@]}" update >"$tools/apt-host.log" 2>&1 \
+  apt-get "${apt_private[@]}" --error-on=any update >"$tools/apt-host.log" 2>&1 \
     || fail "cannot reach Debian's packages at $MIRROR (apt-get update failed; see $tools/apt-host.log)"
   (cd "$tools" && apt-get "${apt_private[@]}" download debootstrap >>"$tools/apt-host.log" 2>&1) \
     || fail "cannot download debootstrap from $MIRROR (see $tools/apt-host.log)"
@@ -106,9 +110,10 @@ else
   install_list=($missing)
 fi
 
-# --kill-child: killing this script kills the namespace's init, and with it every process and
-# mount of the build.
-CROWD_CACHE_SETUP_INSIDE=1 unshare --mount --pid --fork --kill-child --propagation private \
+# --kill-child and --pdeathsig: killing this script kills unshare, which kills the namespace's
+# init, and with it every process and mount of the build.
+CROWD_CACHE_SETUP_INSIDE=1 setpriv --pdeathsig KILL \
+  unshare --mount --pid --fork --kill-child --propagation private \
   bash "$0" "$root" "${install_list[@]}" || exit 1
 
 version=$(in_root dpkg-query -W -f '${Version}' blender 2>/dev/null || true)

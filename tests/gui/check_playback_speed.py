@@ -1,0 +1,127 @@
+# gui-timeout: 420
+"""Playback speed in the real window, side by side in one run, measured and reported (never a
+pass/fail figure): the empty viewport, then 200 and 1,000 CesiumMan agents drawn through the
+keyframe cache, skinned every one (a cache of one slot can blend no agent: blending needs two
+keys), and converted to Blender's own armatures and meshes (the crowd hidden, the objects
+deselected). Frames per second of Play with every frame played (sync mode Play Every Frame),
+into out/gui/results.json; the table is in docs/benchmarks.md."""
+
+import json
+import os
+import pathlib
+import platform
+import sys
+import time
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))  # guitest
+
+import bpy
+import gpu
+import guitest
+import numpy as np
+from guitest import check, op
+
+AGENTS = (200, 1000)
+MIN_SECONDS, MIN_FRAMES = 3.0, 4  # each measurement runs for both at least
+
+
+def play(name, crowd=None):
+    """Frames per second of playback now: frame changes over at least MIN_SECONDS and
+    MIN_FRAMES, the first change left out (it includes starting)."""
+    times, stats = [], []
+
+    def changed(_scene, _depsgraph=None):
+        times.append(time.perf_counter())
+        rt = guitest.runtime(crowd) if crowd is not None else None
+        if rt is not None and rt.stats:
+            stats.append((rt.stats["blended"], rt.stats["skinned"]))
+
+    bpy.app.handlers.frame_change_post.append(changed)
+    try:
+        op(bpy.ops.screen.animation_play)
+        yield from guitest.wait_until(
+            lambda: len(times) >= MIN_FRAMES + 2 and times[-1] - times[1] >= MIN_SECONDS,
+            f"{name}: playback",
+            timeout=120,
+        )
+        with guitest.in_view3d():
+            bpy.ops.screen.animation_cancel(restore_frame=False)
+    finally:
+        bpy.app.handlers.frame_change_post.remove(changed)
+    frames = len(times) - 2
+    seconds = times[-1] - times[1]
+    result = {"name": name, "fps": frames / seconds, "frames": frames, "seconds": seconds}
+    if stats:
+        blended, skinned = np.array(stats[1:]).sum(axis=0)
+        result["blended_share"] = float(blended / max(1, blended + skinned))
+    print(f"playback {name}: {result['fps']:.2f} fps", flush=True)
+    yield 0.5
+    return result
+
+
+def steps():
+    yield from guitest.install_extension()
+    guitest.delete_startup_cube()
+    scene = bpy.context.scene
+    scene.sync_mode = "NONE"  # play every frame: frames per second is the drawing speed
+    rig = guitest.import_character("CesiumMan")
+    results = [(yield from play("empty viewport"))]
+    crowd = guitest.add_crowd(rig)
+    for agents in AGENTS:
+        crowd.agent_count = agents
+        crowd.area = guitest.addon("ui.sources").scatter_area(
+            guitest.addon("ui.validate").deforming_meshes(scene, rig), agents
+        )
+        crowd.cache_size, crowd.enabled = 64, True
+        scene.frame_set(scene.frame_start)
+        yield from guitest.crowd_drawn(crowd)
+        guitest.frame_crowd(crowd)
+        yield from guitest.redraws()
+        results.append((yield from play(f"{agents} agents, keyframe cache of 64", crowd)))
+        guitest.screenshot(f"speed_{agents}_cache")
+        crowd.cache_size = 1
+        yield from guitest.redraws()
+        results.append((yield from play(f"{agents} agents, every agent skinned", crowd)))
+        check(results[-1]["blended_share"] == 0.0, "a cache of one slot blended agents")
+
+        before = set(bpy.data.objects)
+        start = time.perf_counter()
+        op(bpy.ops.crowd_cache.convert_to_objects)  # no confirmation asked from a script
+        name = f"{crowd.name} Objects"
+        yield from guitest.wait_until(
+            lambda n=name, a=agents: (
+                n in bpy.data.collections and len(bpy.data.collections[n].objects) == 2 * a
+            ),
+            "Convert to Objects",
+            timeout=180,
+        )
+        converted = time.perf_counter() - start
+        crowd.enabled = False
+        # Alt+A: the new objects come selected, and 2 outlines per agent would be drawn too.
+        op(bpy.ops.object.select_all, action="DESELECT")
+        scene.frame_set(scene.frame_start)
+        yield from guitest.redraws(1)
+        result = yield from play(f"{agents} agents as Blender objects")
+        results.append(dict(result, convert_seconds=converted))
+        guitest.screenshot(f"speed_{agents}_objects")
+        for obj in set(bpy.data.objects) - before:
+            bpy.data.objects.remove(obj)
+        bpy.data.collections.remove(bpy.data.collections[name])
+
+    win = guitest.window()
+    report = {
+        "blender": bpy.app.version_string,
+        "window": [win.width, win.height],
+        "character": "CesiumMan",
+        "vertices": len(guitest.runtime(crowd).character.positions),
+        "cpus": os.cpu_count(),
+        "machine": platform.processor() or platform.machine(),
+        "gpu": gpu.platform.renderer_get(),
+        "sync_mode": scene.sync_mode,
+        "results": results,
+    }
+    (guitest.OUT / "results.json").write_text(json.dumps(report, indent=1))
+    guitest.record["results"] = results
+
+
+guitest.run(steps)

@@ -47,9 +47,11 @@ def steps():
     yield from guitest.wait_until(lambda: bpy.app.timers.is_registered(timer), "a rebuild")
     op(bpy.ops.preferences.addon_disable, module=guitest.MODULE)  # the checkbox, unticked
     check(guitest.MODULE not in bpy.context.preferences.addons, "still enabled")
+    found = leftovers(guitest.MODULE, state, timer)  # at once: a timer left would fire soon
+    check(not found, f"left at once after disabling: {found}")
     yield from guitest.redraws_without_addon()
     found = leftovers(guitest.MODULE, state, timer)
-    check(not found, f"left after disabling: {found}")
+    check(not found, f"left after disabling and redrawing: {found}")
 
     repos = list(bpy.context.preferences.extensions.repos)
     index = next(i for i, repo in enumerate(repos) if repo.module == "user_default")

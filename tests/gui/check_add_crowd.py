@@ -15,14 +15,14 @@ from guitest import check, op
 
 def character_size(rig):
     """Largest side of the world-space bounding box of the meshes the armature deforms."""
-    meshes = guitest.addon("ui.validate").deforming_meshes(bpy.context.scene, rig)
+    meshes = guitest.character_meshes(rig)
     corners = np.array([obj.matrix_world @ v.co for obj in meshes for v in obj.data.vertices])
     return float((corners.max(axis=0) - corners.min(axis=0)).max())
 
 
 def nearest_neighbours(crowd):
     """Each agent's distance to its nearest neighbour, on the ground."""
-    xy = guitest.runtime(crowd).agents.transforms[:, :2, 3].astype(np.float64)
+    xy = guitest.runtime(crowd).plan_crowd.transforms[:, :2, 3].astype(np.float64)
     distances = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)
     np.fill_diagonal(distances, np.inf)
     return distances.min(axis=1)

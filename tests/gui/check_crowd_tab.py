@@ -57,7 +57,7 @@ def steps():
     lines = guitest.ocr(ui, "crowd_tab")
     problems += cut_off(lines, "the Crowd tab") + guitest.statistics_problems(lines, stats)
     check(not problems, "; ".join(problems))
-    suggested = guitest.addon("api").suggested_cache_size(bpy.context.scene, crowd)
+    suggested = guitest.addon("ui.crowds").suggested_cache_size(bpy.context.scene, crowd)
     check(suggested is not None, "no suggested cache size once the crowd is built")
     check(
         any(re.search(rf"Suggested.*\b{suggested} slots", line["text"]) for line in lines),

@@ -69,9 +69,7 @@ def steps():
     crowd = guitest.add_crowd(rig)
     for agents in AGENTS:
         crowd.agent_count = agents
-        crowd.area = guitest.addon("ui.sources").scatter_area(
-            guitest.addon("ui.validate").deforming_meshes(scene, rig), agents
-        )
+        crowd.area = guitest.addon("ui.sources").scatter_area(guitest.character_meshes(rig), agents)
         crowd.cache_size, crowd.enabled = 64, True
         scene.frame_set(scene.frame_start)
         yield from guitest.crowd_drawn(crowd)
@@ -97,8 +95,9 @@ def steps():
         )
         converted = time.perf_counter() - start
         crowd.enabled = False
-        # Alt+A: the new objects come selected, and 2 outlines per agent would be drawn too.
-        op(bpy.ops.object.select_all, action="DESELECT")
+        # As Alt+A: new objects may come selected, and outlines would be drawn too.
+        for obj in bpy.context.selected_objects:
+            obj.select_set(False)
         scene.frame_set(scene.frame_start)
         yield from guitest.redraws(1)
         result = yield from play(f"{agents} agents as Blender objects")

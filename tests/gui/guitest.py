@@ -309,6 +309,12 @@ def select_only(obj):
     bpy.context.view_layer.objects.active = obj
 
 
+def character_meshes(rig) -> list:
+    """The mesh objects of the armature's character, as the add-on finds them."""
+    found = addon("blender.binding").character_meshes(rig, bpy.context.scene)
+    return [binding.object for binding in found]
+
+
 def runtime(crowd):
     return addon("ui.state").peek(bpy.context.scene, crowd)
 

@@ -29,6 +29,7 @@ def cut_off(lines, where) -> list[str]:
 
 def steps():
     yield from guitest.install_extension()
+    guitest.delete_startup_cube()
     yield from guitest.readable_crowd_tab()
     ui = guitest.sidebar()
     guitest.record["sidebar_width_px"] = ui.width

@@ -418,7 +418,7 @@ class RecordingLayout:
     def _child(self, *_args, **_kwargs):
         return RecordingLayout(self.lines)
 
-    row = column = grid_flow = _child
+    row = column = split = _child
 
     def label(self, text="", icon="NONE"):
         self.lines.append(("label", text, icon))
@@ -680,9 +680,25 @@ def test_the_cache_panel_suggests_a_size_from_the_forecast(demo_crowd):
     size = expected(rt.plan_crowd)
     assert 0 < size <= rt.library.table.key_count
     labels = [line[1] for line in _draw_panels(bpy.context) if line[0] == "label"]
-    assert f"Suggested: {size} slots (random crowd, at most 10% skinned per frame)" in labels
+    assert f"Suggested: {size} slots" in labels
+    assert "(at most 10% skinned per frame)" in labels
     crowd_settings.agent_count = 2000  # the suggestion follows the crowd
     draw_handler.draw_crowds(bpy.context)
     assert len(rt.plan_crowd) == 2000
     assert crowds.suggested_cache_size(scene, crowd_settings) == expected(rt.plan_crowd)
     assert rt.dispersion < crowds.IN_STEP  # a scattered crowd: the forecast's own kind
+
+
+def test_add_crowd_spaces_agents_by_the_characters_size(empty_file):
+    scene = empty_file
+    metres = build_demo(scene, name="Metres")
+    centimetres = build_demo(scene, name="Centimetres")  # the same figure, 100 times larger
+    centimetres.scale = (100.0, 100.0, 100.0)  # its mesh is a child: scaled with it
+    bpy.context.view_layer.update()
+    small = crowds.add_crowd(scene, metres, "m")
+    large = crowds.add_crowd(scene, centimetres, "cm")
+    assert small.area == pytest.approx(large.area / 100.0, rel=1e-4)
+    body = metres.children[0]
+    size = max(body.dimensions)
+    side = int(np.ceil(np.sqrt(small.agent_count)))
+    assert small.area == pytest.approx(sources.SPACING_PER_SIZE * size * side, rel=1e-4)

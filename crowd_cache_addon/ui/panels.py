@@ -135,12 +135,11 @@ class CROWD_CACHE_PT_character(_CrowdSubPanel, bpy.types.Panel):
                     context.scene, crowd_settings, crowd_settings.active_action
                 )
             )
+            layout.prop(item, "use_speed_range")  # its own line: beside From and To it is cut
             row = layout.row(align=True)
-            row.prop(item, "use_speed_range")
-            sub = row.row(align=True)
-            sub.active = item.use_speed_range
-            sub.prop(item, "speed_min")
-            sub.prop(item, "speed_max")
+            row.active = item.use_speed_range
+            row.prop(item, "speed_min")
+            row.prop(item, "speed_max")
         layout.prop(crowd_settings, "keyframe_rate")
 
 

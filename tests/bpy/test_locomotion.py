@@ -161,23 +161,29 @@ def test_the_panel_shows_each_actions_travel(empty_file):
     crowd_settings = crowds.add_crowd(scene, arm, "walkers")
     crowds.rebuild_crowd(scene, crowd_settings)
 
-    class Row:
+    class Layout:  # stands in for bpy.types.UILayout: the labels drawn
         labels = []
 
-        def row(self, **_):
+        def _self(self, *_args, **_kwargs):
             return self
+
+        row = column = split = _self
 
         def prop(self, *_args, **_kwargs):
             pass
 
+        operator = template_list = prop
+
         def label(self, text="", **_):
             self.labels.append(text)
 
-    for index, item in enumerate(crowd_settings.actions):
-        panels.CROWD_CACHE_UL_actions.draw_item(
-            None, bpy.context, Row(), crowd_settings, item, 0, None, "", index
-        )
-    shown = dict(zip((item.action.name for item in crowd_settings.actions), Row.labels))
+    shown = {}
+    for index, item in enumerate(crowd_settings.actions):  # the selected action's Travel row
+        crowd_settings.active_action = index
+        Layout.labels = []
+        panel = type("PanelStandIn", (), {"layout": Layout()})()
+        panels.CROWD_CACHE_PT_character.draw(panel, bpy.context)
+        shown[item.action.name] = Layout.labels[Layout.labels.index("Travel") + 1]
     assert shown["walk"] == "0.88 m/s (root)" and shown["run"] == "2.40 m/s (root)"
     assert shown["idle"] == "in place"
 

@@ -35,18 +35,10 @@ def steps():
 
     op(bpy.ops.crowd_cache.convert_to_objects, invoke=True, undo=True)
     name = f"{crowd.name} Objects"
-
-    def armatures():
-        collection = bpy.data.collections.get(name)
-        return collection and sum(1 for obj in collection.objects if obj.type == "ARMATURE")
-
-    yield from guitest.wait_until(lambda: armatures() == crowd.agent_count, "every agent", 120)
-    yield 0.5
-    collection = bpy.data.collections[name]
-    check(
-        len(collection.objects) == 2 * crowd.agent_count,
-        f"{len(collection.objects)} objects for {crowd.agent_count} agents of one mesh",
+    yield from guitest.wait_until(
+        lambda: guitest.converted(name, crowd.agent_count, rig), "every agent converted", 120
     )
+    yield 0.5
     crowd.enabled = False  # the crowd hidden: what shows now is Blender's own objects
     yield from guitest.redraws()
     guitest.screenshot("convert_objects")

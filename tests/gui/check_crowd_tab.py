@@ -1,4 +1,4 @@
-# gui-screen: 1200x2300
+# gui-screen: 1200x2700
 """The Crowd tab as a user reads it, at the default sidebar width with every sub-panel open.
 
 The UI is drawn at twice its scale (on a tall screen, so that every sub-panel fits) and read back
@@ -74,7 +74,9 @@ def steps():
         check(button in words, f"the Tools sub-panel shows no '{button}' button")
 
     bpy.context.preferences.view.ui_scale = 1.0  # as a user sees it, for the record
-    yield 3.0  # the panels slide to their new places
+    for _ in range(15):  # the panels slide to their new places, one redraw at a time
+        ui.tag_redraw()
+        yield 0.2
     guitest.screenshot("crowd_tab_scale_1")
 
 

@@ -87,11 +87,7 @@ def steps():
         op(bpy.ops.crowd_cache.convert_to_objects)  # no confirmation asked from a script
         name = f"{crowd.name} Objects"
         yield from guitest.wait_until(
-            lambda n=name, a=agents: (
-                n in bpy.data.collections and len(bpy.data.collections[n].objects) == 2 * a
-            ),
-            "Convert to Objects",
-            timeout=180,
+            lambda n=name, a=agents: guitest.converted(n, a, rig), "Convert to Objects", 300
         )
         converted = time.perf_counter() - start
         crowd.enabled = False

@@ -315,6 +315,17 @@ def character_meshes(rig) -> list:
     return [binding.object for binding in found]
 
 
+def converted(name: str, agents: int, rig) -> bool:
+    """Whether Convert to Objects has made collection `name` whole: an armature per agent and a
+    copy of each of the character's meshes."""
+    collection = bpy.data.collections.get(name)
+    if collection is None:
+        return False
+    kinds = [obj.type for obj in collection.objects]
+    meshes = len(character_meshes(rig))
+    return kinds.count("ARMATURE") == agents and kinds.count("MESH") == agents * meshes
+
+
 def runtime(crowd):
     return addon("ui.state").peek(bpy.context.scene, crowd)
 
@@ -354,7 +365,7 @@ def open_crowd_tab():
 def readable_crowd_tab():
     """The Crowd tab at twice the UI scale, its 3D view maximised (Ctrl+Space) so that the
     sidebar gets the window's height: what ocr() reads best. Scripts that use it ask for a tall
-    screen (`# gui-screen: 1200x2300`) to fit every sub-panel."""
+    screen (`# gui-screen: 1200x2700`) to fit every sub-panel."""
     bpy.context.preferences.view.ui_scale = 2.0
     # An opaque sidebar: through a transparent one the grid and the crowd garble the text.
     bpy.context.preferences.system.use_region_overlap = False

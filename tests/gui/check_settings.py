@@ -1,4 +1,4 @@
-# gui-screen: 1200x2300
+# gui-screen: 1200x2700
 """Settings changed in the Keyframe Cache sub-panel with the mouse and keyboard, as a user does:
 Ctrl+Wheel over the Colour, Policy and Planner menus, a new Cache Size typed in. Each change
 reaches the crowd's settings, the 3D view is redrawn with a new plan, and the colour and the

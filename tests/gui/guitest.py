@@ -453,6 +453,8 @@ def statistics_problems(lines, stats) -> list[str]:
         if not fits:
             shown = value.pattern if isinstance(value, re.Pattern) else value
             problems.append(f"Statistics: expected one line '{label} {shown}', read {found}")
+    if problems and lines and lines[-1]["words"][-1][2] < 60:  # text down to the bottom edge
+        problems.append("(the Crowd tab may run past the screen: ask for a taller gui-screen)")
     return problems
 
 

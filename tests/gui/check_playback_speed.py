@@ -3,8 +3,9 @@
 pass/fail figure): the empty viewport, then 200 and 1,000 CesiumMan agents drawn through the
 keyframe cache, skinned every one (a cache of one slot can blend no agent: blending needs two
 keys), and converted to Blender's own armatures and meshes (the crowd hidden, the objects
-deselected). Frames per second of Play with every frame played (sync mode Play Every Frame),
-into out/gui/results.json; the table is in docs/benchmarks.md."""
+deselected). Frames per second of Play with every frame played (sync mode Play Every Frame):
+the median of three runs taken in turn (objects: one run, converting is slow), into
+out/gui/results.json; the table is in docs/benchmarks.md."""
 
 import json
 import os
@@ -23,6 +24,7 @@ from guitest import check, op
 
 AGENTS = (200, 1000)
 MIN_SECONDS, MIN_FRAMES = 3.0, 4  # each measurement runs for both at least
+ROUNDS = 3  # runs of the empty viewport and of each crowd mode; the median is reported
 
 
 def play(name, crowd=None):
@@ -59,28 +61,47 @@ def play(name, crowd=None):
     return result
 
 
+def median_of(runs) -> dict:
+    """One configuration's runs as one result: the median fps, every run's beside it."""
+    fps = [run["fps"] for run in runs]
+    result = dict(runs[0], fps=float(np.median(fps)), fps_runs=fps)
+    result["frames"] = sum(run["frames"] for run in runs)
+    result["seconds"] = sum(run["seconds"] for run in runs)
+    return result
+
+
 def steps():
     yield from guitest.install_extension()
     guitest.delete_startup_cube()
     scene = bpy.context.scene
     scene.sync_mode = "NONE"  # play every frame: frames per second is the drawing speed
     rig = guitest.import_character("CesiumMan")
-    results = [(yield from play("empty viewport"))]
+    load = [os.getloadavg()]
+    empty = []
+    for _ in range(ROUNDS):
+        empty.append((yield from play("empty viewport")))
+    results = [median_of(empty)]
     crowd = guitest.add_crowd(rig)
     for agents in AGENTS:
         crowd.agent_count = agents
         crowd.area = guitest.addon("ui.sources").scatter_area(guitest.character_meshes(rig), agents)
-        crowd.cache_size, crowd.enabled = 64, True
-        scene.frame_set(scene.frame_start)
-        yield from guitest.crowd_drawn(crowd)
-        guitest.frame_crowd(crowd)
-        yield from guitest.redraws()
-        results.append((yield from play(f"{agents} agents, keyframe cache of 64", crowd)))
-        guitest.screenshot(f"speed_{agents}_cache")
-        crowd.cache_size = 1
-        yield from guitest.redraws()
-        results.append((yield from play(f"{agents} agents, every agent skinned", crowd)))
+        crowd.enabled = True
+        runs = {64: [], 1: []}
+        for _ in range(ROUNDS):  # the two modes in turn: a change of load falls on both
+            for size in runs:
+                crowd.cache_size = size
+                scene.frame_set(scene.frame_start)
+                yield from guitest.crowd_drawn(crowd)
+                guitest.frame_crowd(crowd)
+                yield from guitest.redraws()
+                runs[size].append((yield from play(f"{agents} agents, {size} slots", crowd)))
+                if len(runs[size]) == 1:
+                    guitest.screenshot(f"speed_{agents}_{'cache' if size > 1 else 'skinned'}")
+        results.append(median_of(runs[64]) | {"name": f"{agents} agents, keyframe cache of 64"})
+        results.append(median_of(runs[1]) | {"name": f"{agents} agents, every agent skinned"})
         check(results[-1]["blended_share"] == 0.0, "a cache of one slot blended agents")
+        check(results[-2]["blended_share"] == 1.0, "a cache of 64 slots skinned agents")
+        crowd.cache_size = 64
 
         before = set(bpy.data.objects)
         start = time.perf_counter()
@@ -102,6 +123,7 @@ def steps():
         for obj in set(bpy.data.objects) - before:
             bpy.data.objects.remove(obj)
         bpy.data.collections.remove(bpy.data.collections[name])
+    load.append(os.getloadavg())
 
     win = guitest.window()
     report = {
@@ -113,6 +135,7 @@ def steps():
         "machine": platform.processor() or platform.machine(),
         "gpu": gpu.platform.renderer_get(),
         "sync_mode": scene.sync_mode,
+        "load_average_start_end": load,
         "results": results,
     }
     (guitest.OUT / "results.json").write_text(json.dumps(report, indent=1))

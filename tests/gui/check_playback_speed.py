@@ -35,8 +35,8 @@ def play(name, crowd=None):
     def changed(_scene, _depsgraph=None):
         times.append(time.perf_counter())
         rt = guitest.runtime(crowd) if crowd is not None else None
-        if rt is not None and rt.stats:
-            stats.append((rt.stats["blended"], rt.stats["skinned"]))
+        if rt is not None and rt.stats:  # the latest frame drawn
+            stats.append((rt.stats["blended"], rt.stats["skinned"], rt.stats["ms"]))
 
     bpy.app.handlers.frame_change_post.append(changed)
     try:
@@ -54,8 +54,10 @@ def play(name, crowd=None):
     seconds = times[-1] - times[1]
     result = {"name": name, "fps": frames / seconds, "frames": frames, "seconds": seconds}
     if stats:
-        blended, skinned = np.array(stats[1:]).sum(axis=0)
+        blended, skinned, _ = np.array(stats[1:]).sum(axis=0)
         result["blended_share"] = float(blended / max(1, blended + skinned))
+        # The crowd's own draw callback (planning and drawing it), as the Statistics show.
+        result["crowd_ms"] = float(np.median([ms for _, _, ms in stats[1:]]))
     print(f"playback {name}: {result['fps']:.2f} fps", flush=True)
     yield 0.5
     return result
@@ -65,6 +67,8 @@ def median_of(runs) -> dict:
     """One configuration's runs as one result: the median fps, every run's beside it."""
     fps = [run["fps"] for run in runs]
     result = dict(runs[0], fps=float(np.median(fps)), fps_runs=fps)
+    if "crowd_ms" in runs[0]:
+        result["crowd_ms"] = float(np.median([run["crowd_ms"] for run in runs]))
     result["frames"] = sum(run["frames"] for run in runs)
     result["seconds"] = sum(run["seconds"] for run in runs)
     return result

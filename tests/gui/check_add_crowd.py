@@ -83,7 +83,7 @@ def steps():
     )
 
     yield from new_scene("Demo")
-    rig = guitest.addon("blender.demo_character").build_demo(bpy.context.scene)
+    rig = guitest.demo_character()
     yield from add_and_look(rig, "demo")
 
 

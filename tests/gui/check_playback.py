@@ -39,7 +39,7 @@ def steps():
     yield from guitest.install_extension()
     guitest.delete_startup_cube()
     scene = bpy.context.scene
-    rig = guitest.addon("blender.demo_character").build_demo(scene)
+    rig = guitest.demo_character()
     crowd = guitest.add_crowd(rig)
     yield from guitest.crowd_drawn(crowd)
     guitest.frame_crowd(crowd, distance=0.8)

@@ -72,7 +72,7 @@ def steps():
     yield from guitest.install_extension()
     guitest.delete_startup_cube()
     scene = bpy.context.scene
-    rig = guitest.addon("blender.demo_character").build_demo(scene)
+    rig = guitest.demo_character()
     crowd = guitest.add_crowd(rig)
     crowd.agent_count, crowd.area, crowd.colour_mode = 64, 8.0, "PLAIN"
     yield from guitest.crowd_drawn(crowd)

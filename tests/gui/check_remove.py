@@ -34,7 +34,7 @@ def leftovers(module: str, state, timer) -> list[str]:
 def steps():
     yield from guitest.install_extension()
     guitest.delete_startup_cube()
-    rig = guitest.addon("blender.demo_character").build_demo(bpy.context.scene)
+    rig = guitest.demo_character()
     crowd = guitest.add_crowd(rig)
     crowd.agent_count = 25
     yield from guitest.crowd_drawn(crowd)

@@ -50,7 +50,7 @@ def ctrl_wheel(ui, position):
 def steps():
     yield from guitest.install_extension()
     guitest.delete_startup_cube()
-    rig = guitest.addon("blender.demo_character").build_demo(bpy.context.scene)
+    rig = guitest.demo_character()
     crowd = guitest.add_crowd(rig)
     yield from guitest.crowd_drawn(crowd)
     guitest.frame_crowd(crowd, distance=0.8)

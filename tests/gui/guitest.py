@@ -265,6 +265,11 @@ def import_character(name: str):
     return armatures[0]
 
 
+def demo_character():
+    """Build the add-on's demo character in the current scene; returns its armature."""
+    return addon("blender.demo_character").build_demo(bpy.context.scene)
+
+
 def delete_startup_cube():
     """The startup file's cube would stand among the agents: delete it, as a user would."""
     cube = bpy.data.objects.get("Cube")

@@ -1,6 +1,7 @@
 # gui-timeout: 600
 """Playblast in a real window: View > Playblast writes PNG frames and an MP4 of the scene camera
-that show the crowd and the set (a wall in front of half the crowd hides it there), the movie
+that show the crowd and the set, each hiding the other where it is nearer (a wall in front of the
+crowd's left half hides it there, the crowd hides a back wall behind it), the movie
 read back by Blender's own movie clip loader has the frames and size asked, progress shows in
 the status bar, Esc cancels between frames and keeps those written, and the file is as before."""
 
@@ -30,13 +31,19 @@ def read_png(path) -> np.ndarray:
 
 
 def set_up_shot(scene, rig, out):
-    """A wall in front of the crowd's left half, a camera looking across, 320 x 180, FFmpeg."""
+    """A wall in front of the crowd's left half and a back wall behind all of it that fills the
+    picture, a camera looking across, 320 x 180, FFmpeg."""
     for obj in list(scene.objects):
         if obj.type in {"ARMATURE", "MESH"}:
             obj.hide_render = True  # the template character stays out of the picture
-    bpy.ops.mesh.primitive_cube_add(location=(-3.0, -6.0, 1.5))
-    wall = bpy.context.active_object
-    wall.scale = (3.0, 0.1, 1.5)
+    # The front wall turned a little, so that the studio light shades it apart from the back wall.
+    for location, scale, turn in (
+        ((-3.0, -6.0, 1.5), (3.0, 0.1, 1.5), 20.0),
+        ((0.0, 10.0, 0.0), (40, 0.1, 20), 0.0),
+    ):
+        bpy.ops.mesh.primitive_cube_add(location=location, rotation=(0.0, 0.0, np.radians(turn)))
+        bpy.context.active_object.scale = scale
+    bpy.context.scene.world.color = (0.0, 0.0, 0.0)  # the back wall's grey stands out from it
     camera = bpy.data.objects.new("Shot camera", bpy.data.cameras.new("Shot camera"))
     scene.collection.objects.link(camera)
     camera.location, camera.rotation_euler = (0.0, -16.0, 3.0), (np.radians(84.0), 0.0, 0.0)
@@ -53,6 +60,12 @@ def set_up_shot(scene, rig, out):
 def colourful(picture) -> int:
     """Pixels of the crowd's saturated tints (the set is grey)."""
     return int(np.count_nonzero(picture.max(axis=2) - picture.min(axis=2) > 40))
+
+
+def of_the_set(picture) -> int:
+    """Grey pixels brighter than the black world: the walls."""
+    grey = picture.max(axis=2) - picture.min(axis=2) <= 8
+    return int(np.count_nonzero(grey & (picture.min(axis=2) > 40)))
 
 
 def state_of_file(scene) -> dict:
@@ -75,7 +88,13 @@ def steps():
     rig = guitest.demo_character()
     crowd = guitest.add_crowd(rig)
     crowd.agent_count, crowd.area, crowd.colour_mode = 64, 8.0, "PLAIN"
-    yield from guitest.crowd_drawn(crowd)
+    yield from guitest.wait_until(
+        lambda: (
+            (rt := guitest.runtime(crowd)) and rt.stats.get("drawn") and rt.stats["agents"] == 64
+        ),
+        "the crowd of 64 agents drawn",
+        timeout=60,
+    )
     out = guitest.OUT / "playblast"
     set_up_shot(scene, rig, out)
     scene.frame_set(3)
@@ -91,7 +110,7 @@ def steps():
     yield 1.0
     guitest.screenshot("playblast_running")  # the status bar shows the progress
     movie = out / "shot_0001-0006.mp4"
-    yield from guitest.wait_until(movie.exists, "the playblast's movie", timeout=300)
+    yield from guitest.wait_until(movie.exists, "the playblast's movie", timeout=120)
     yield 1.0
     names = sorted(p.name for p in out.iterdir())
     guitest.record["files"] = names
@@ -108,21 +127,27 @@ def steps():
     finally:
         bpy.data.movieclips.remove(clip)
     pictures = [read_png(out / f"shot_{f:04d}.png") for f in range(1, 7)]
-    # The set: the wall's grey covers the left of the picture, the crowd shows on the right.
+    # The front wall's grey covers the left of the picture, the crowd shows on the right in front
+    # of the back wall, which is everywhere behind it: the crowd drawn under the set would not show
+    # at all, drawn over it would show on the left too.
     first = pictures[0]
     left, right = first[:, : SIZE[0] // 2], first[:, SIZE[0] // 2 :]
     guitest.record["agent_pixels_left_right"] = [colourful(left), colourful(right)]
-    check(colourful(right) > 300, "no crowd in the right half of the playblast")
+    guitest.record["set_pixels_left_right"] = [of_the_set(left), of_the_set(right)]
+    check(of_the_set(right) > right.shape[0] * right.shape[1] / 2, "no back wall in the picture")
+    check(colourful(right) > 300, "no crowd in front of the back wall in the playblast")
     check(colourful(left) < colourful(right) / 5, "the wall does not hide the crowd's left half")
     moved = int(np.count_nonzero(np.abs(pictures[0] - pictures[-1]).max(axis=2) > 8))
     check(moved > 100, f"the crowd did not move between frames 1 and 6 ({moved} pixels)")
 
-    # Esc between frames: the frames written stay, no movie is made.
-    for path in out.iterdir():
-        path.unlink()
-    scene.frame_end = 40
+    # Esc between frames (into another folder: the whole playblast's frames stay to be looked
+    # at): the frames written stay, no movie is made.
+    out = guitest.OUT / "playblast_esc"
+    scene.render.filepath, scene.frame_end = str(out / "shot_"), 40
     op(bpy.ops.crowd_cache.playblast, invoke=True)
-    yield from guitest.wait_until(lambda: len(list(out.iterdir())) >= 2, "two frames", timeout=120)
+    yield from guitest.wait_until(
+        lambda: out.exists() and len(list(out.iterdir())) >= 2, "two frames", timeout=120
+    )
     view = guitest.view3d()[2]
     guitest.hover(view, view.width // 2, view.height // 2)
     guitest.xdotool("key", "Escape")

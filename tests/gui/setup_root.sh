@@ -91,7 +91,7 @@ if [ ! -f "$marker" ] && [ -e "$root" ]; then
 fi
 
 if [ ! -e "$root/usr/bin/apt-get" ]; then
-  echo "make test-gui: building a Debian $SUITE root with Blender $BLENDER_VERSION in $root (once; a few minutes, about 2 GB)"
+  echo "make test-gui: building a Debian $SUITE root with Blender $BLENDER_VERSION in $root (once; a few minutes, about 1.3 GB)"
   rm -rf --one-file-system "$tools"
   mkdir -p "$tools/apt/lists/partial" "$tools/apt/cache/archives/partial" "$root"
   # debootstrap from trixie itself, through apt with private lists and cache: the machine's own

@@ -238,6 +238,7 @@ def render_frames(
     character_options: dict | None = None,
     prefetch: bool = False,
     cache_format: str | None = None,
+    cull: bool = True,
 ) -> dict:
     """Render frames START..END (inclusive) of a scattered crowd of `source` ('demo' or a file) into
     out/frame_NNNN.png and out/stats.json (or `stats_path`); returns the stats. Every option,
@@ -304,6 +305,7 @@ def render_frames(
             source,
             prefetch=prefetch,
             cache_format=cache_format,
+            cull=cull,
         )
     finally:
         gpu.close()

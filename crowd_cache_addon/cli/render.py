@@ -44,6 +44,7 @@ CROWD_OPTIONS = (
     "rate",
     "actions",
     "armature",
+    "no_cull",
 )
 SHOT_OPTIONS = ("camera", "movie")  # for a saved shot only
 DEFAULT_FRAMES = (1, 48)
@@ -73,6 +74,12 @@ def add_arguments(parser):
         "--prefetch",
         action="store_true",
         help="fill empty cache slots ahead of need with the other keys of the actions in use",
+    )
+    parser.add_argument(
+        "--no-cull",
+        action="store_true",
+        help="plan and draw every agent, also those the camera does not see (culling is on by "
+        "default and never changes the picture)",
     )
     parser.add_argument(
         "--cache-format",
@@ -145,6 +152,7 @@ def run(args) -> int:
         character_options=character_options(args),
         prefetch=args.prefetch,
         cache_format=args.cache_format,
+        cull=not args.no_cull,
     )
     s = stats["summary"]
     cpu = "n/a" if s["median_cpu_ms"] is None else f"{s['median_cpu_ms']:.2f} ms"
@@ -152,7 +160,7 @@ def run(args) -> int:
     print(
         f"{_frames(s['frames'])} of {stats['agents']} agents ({stats['mode']}, "
         f"cache {stats['cache']['size']}, {stats['policy']}/{stats['planner']}) -> {args.out}: "
-        f"skin ops {s['skin_ops']}, "
+        f"skin ops {s['skin_ops']}, culled {s['culled']}, "
         f"bakes {s['cache_updates']}, median cpu {cpu}, gpu {gpu}",
         file=results(),
     )

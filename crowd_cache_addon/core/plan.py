@@ -21,6 +21,8 @@ class FrameStats:
     misses: int  # required keys that had to be baked
     resident: int  # keys resident after the frame's updates
     bytes_resident: int  # cache memory holding those keys
+    visible: int = 0  # agents the camera sees, all drawn (every agent when nothing is culled)
+    culled: int = 0  # agents outside its view (core/visibility.py): counted nowhere else
 
     @property
     def skin_ops(self) -> int:
@@ -34,6 +36,8 @@ class FrameStats:
 
     def as_dict(self) -> dict:
         return {
+            "visible": self.visible,
+            "culled": self.culled,
             "cache_updates": self.cache_updates,
             "skinned": self.skinned,
             "blended": self.blended,

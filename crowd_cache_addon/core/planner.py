@@ -91,8 +91,17 @@ class Planner:
     def reset(self):
         self.cache.reset()
 
-    def plan(self, states: AgentStates, future: list[AgentStates] | None = None) -> FramePlan:
-        """Plan one frame. `future`: the next frames' states, required by policy 'opt'."""
+    def plan(
+        self,
+        states: AgentStates,
+        future: list[AgentStates] | None = None,
+        visible: np.ndarray | None = None,
+    ) -> FramePlan:
+        """Plan one frame. `future`: the next frames' states, required by policy 'opt'.
+        `visible`: (N,) bool, the agents a camera sees (core/visibility.py): only they fill the
+        bins, and the statistics count only them; every agent still gets its state and, where
+        both its keys are resident, blends (another view may draw it). Policy 'opt' takes the
+        same agents as seen in the `future` frames."""
         next_use = None
         if future is None and self.needs_future:
             raise SpecError(
@@ -100,41 +109,45 @@ class Planner:
                 "(or use plan_timeline)"
             )
         if future is not None and self.needs_future:
-            demand = np.stack([self.demand(s) for s in future]) if future else None
+            demand = np.stack([self.demand(s, visible) for s in future]) if future else None
             next_use = next_use_from(demand, self.table.key_count)
-        return self._plan(states, next_use)
+        return self._plan(states, next_use, visible)
 
-    def demand(self, states: AgentStates) -> np.ndarray:
+    def demand(self, states: AgentStates, visible: np.ndarray | None = None) -> np.ndarray:
         """Bool mask of the keys the paper planner would require for `states` (the OPT forecast:
         what is resident and the bake budget do not change it)."""
         mask = np.zeros(self.table.key_count, dtype=bool)
-        mask[self._walk(_by_count(self._counts(states)))] = True
+        mask[self._walk(_by_count(self._counts(states, visible)))] = True
         return mask
 
-    def _counts(self, states):
-        return np.bincount(states.bin, minlength=self.table.bin_count)
+    def _counts(self, states, visible=None):
+        bins = states.bin if visible is None else states.bin[visible]
+        return np.bincount(bins, minlength=self.table.bin_count)
 
-    def _plan(self, states: AgentStates, next_use) -> FramePlan:
-        counts = self._counts(states)
+    def _plan(self, states: AgentStates, next_use, visible=None) -> FramePlan:
+        counts = self._counts(states, visible)
         resident = (self.cache.slot_of >= 0).tolist()
         if self.method == "paper":
             required = self._walk(_by_count(counts), resident=resident, budget=self.bake_budget)
         else:
             required = self._coherent(counts, resident)
-        update = self.cache.update(required, next_use, self._prefetch(states, required))
+        update = self.cache.update(required, next_use, self._prefetch(states, required, visible))
 
         slot_of = self.cache.slot_of
         slot0, slot1 = slot_of[states.key0], slot_of[states.key1]
         blended = (slot0 >= 0) & (slot1 >= 0)
         resident = self.cache.resident_keys
-        n_blended = int(np.count_nonzero(blended))
+        shown = len(states) if visible is None else int(np.count_nonzero(visible))
+        n_blended = int(np.count_nonzero(blended if visible is None else blended & visible))
         stats = FrameStats(
             cache_updates=len(update.baked_keys),
-            skinned=len(states) - n_blended,
+            skinned=shown - n_blended,
             blended=n_blended,
             hits=update.hits,
             misses=update.misses,
             resident=len(resident),
+            visible=shown,
+            culled=len(states) - shown,
             bytes_resident=len(resident) * self.bytes_per_key,
         )
         return FramePlan(
@@ -151,7 +164,7 @@ class Planner:
             stats=stats,
         )
 
-    def _prefetch(self, states, required) -> np.ndarray | None:
+    def _prefetch(self, states, required, visible=None) -> np.ndarray | None:
         """Keys to bake into slots still empty (option `prefetch`): the actions in use, ascending,
         within what the bake budget leaves."""
         if not self.prefetch:
@@ -165,7 +178,7 @@ class Planner:
         if room <= 0:
             return None
         in_use = np.zeros(len(self.table), dtype=bool)
-        in_use[states.action] = True
+        in_use[states.action if visible is None else states.action[visible]] = True
         candidate = in_use[self.table.key_action] & (slot_of < 0)
         candidate[required] = False
         return np.flatnonzero(candidate)[:room]
@@ -279,8 +292,11 @@ def plan_timeline(
     bake_budget: int | None = None,
     lookahead: int | None = None,
     prefetch: bool = False,
+    visible_per_frame: list[np.ndarray] | None = None,
 ) -> list[FramePlan]:
-    """Plan a whole known timeline; 'opt' sees every later frame (or only `lookahead` of them)."""
+    """Plan a whole known timeline; 'opt' sees every later frame (or only `lookahead` of them).
+    `visible_per_frame`: each frame's agents a camera sees (Planner.plan's `visible`)."""
+    visible = visible_per_frame or [None] * len(states_per_frame)
     runner = Planner(table, capacity, policy, method, bytes_per_key, bake_budget, prefetch)
     if lookahead is not None:
         if not runner.needs_future:
@@ -288,8 +304,8 @@ def plan_timeline(
         if int(lookahead) != lookahead or lookahead < 0:
             raise SpecError(f"lookahead: must be a whole number >= 0, got {lookahead}")
     if not runner.needs_future:
-        return [runner._plan(states, None) for states in states_per_frame]
-    demand = [np.flatnonzero(runner.demand(s)) for s in states_per_frame]
+        return [runner._plan(s, None, v) for s, v in zip(states_per_frame, visible)]
+    demand = [np.flatnonzero(runner.demand(s, v)) for s, v in zip(states_per_frame, visible)]
     # Frames at which each key is required, and per key the next of them not yet passed.
     uses: list[list[int]] = [[] for _ in range(table.key_count)]
     for f, keys in enumerate(demand):
@@ -305,5 +321,5 @@ def plan_timeline(
         next_use = np.where(upcoming == NEVER, NEVER, upcoming - f)
         if lookahead is not None:
             next_use = np.where(next_use <= lookahead, next_use, NEVER)
-        plans.append(runner._plan(states, next_use))
+        plans.append(runner._plan(states, next_use, visible[f]))
     return plans

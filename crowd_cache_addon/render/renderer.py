@@ -30,22 +30,25 @@ BACKGROUND = (0.58, 0.62, 0.66, 1.0)
 GROUND = (0.44, 0.43, 0.40, 1.0)
 
 
-def reference_plan(library: AnimationLibrary, states, mode: str) -> FramePlan:
+def reference_plan(library: AnimationLibrary, states, mode: str, visible=None) -> FramePlan:
     """The plan of a reference mode that has no cache decisions: 'skin' and 'static' draw
     everyone from the animation (or rest) directly, 'baked' blends everyone from a cache holding
-    every key."""
+    every key. `visible`: the agents a camera sees (the statistics count only them)."""
     n = len(states)
+    shown = n if visible is None else int(np.count_nonzero(visible))
     blended = np.full(n, mode == "baked")
     slot0 = np.where(blended, states.key0, -1).astype(np.int32)
     none = np.zeros(0, dtype=np.int32)
     stats = FrameStats(
         cache_updates=0,
-        skinned=int(n if mode == "skin" else 0),
-        blended=int(blended.sum()),
+        skinned=int(shown if mode == "skin" else 0),
+        blended=int(shown if mode == "baked" else 0),
         hits=0,
         misses=0,
         resident=0,
         bytes_resident=0,
+        visible=shown,
+        culled=n - shown,
     )
     slot1 = np.where(blended, slot0 + 1, -1).astype(np.int32)
     return FramePlan(
@@ -83,8 +86,10 @@ def _same(key, other) -> bool:
     """Two keys of objects and values: the same objects (identity), equal values."""
     if other is None or len(key) != len(other):
         return False
+    objects = (FramePlan, np.ndarray)
     return all(
-        a is b if isinstance(a, (FramePlan, np.ndarray)) else a == b for a, b in zip(key, other)
+        a is b if isinstance(a, objects) or isinstance(b, objects) else a == b
+        for a, b in zip(key, other)
     )
 
 
@@ -371,13 +376,15 @@ class CrowdRenderer:
             self._baked_all = True
         return self._cache("baked", layout)[0]
 
-    def _instance_records(self, plan, crowd, mode, colour_mode):
-        """The records of this mode's blended instances and of the rest (skinned or static)."""
+    def _instance_records(self, plan, crowd, mode, colour_mode, visible):
+        """The records of this mode's blended instances and of the rest (skinned or static),
+        of the `visible` agents only (None: every agent)."""
         table = self.library.table
         if mode == "cache":
             blended = plan.blended
         else:
             blended = np.full(len(crowd), mode == "baked")
+        drawn = np.ones(len(crowd), bool) if visible is None else visible
         if mode == "baked":
             key0 = table.key_id(plan.action, plan.keyframe)
             slots, bounds = (key0, key0 + 1), self.key_bounds(np.arange(table.key_count))
@@ -385,8 +392,8 @@ class CrowdRenderer:
             slots, bounds = (plan.slot0, plan.slot1), self.slot_bounds
         parts = []
         for order, state, blend in (
-            (np.flatnonzero(blended), BLENDED, True),
-            (np.flatnonzero(~blended), REST if mode == "static" else SKINNED, False),
+            (np.flatnonzero(blended & drawn), BLENDED, True),
+            (np.flatnonzero(~blended & drawn), REST if mode == "static" else SKINNED, False),
         ):
             tints, action = self._tints[order], plan.action[order]
             colour = instances.rgb8(instances.colours(colour_mode, tints, action, state))
@@ -414,9 +421,11 @@ class CrowdRenderer:
         target=None,
         timed: bool = False,
         clear: bool = True,
+        visible: np.ndarray | None = None,
     ) -> DrawTiming:
         """Execute one frame's plan into `target` (None: the renderer's own last target).
-        clear=False draws over what the target holds (a viewport's own framebuffer)."""
+        clear=False draws over what the target holds (a viewport's own framebuffer). `visible`:
+        (N,) bool, the agents to draw (core/visibility.py culls them); None: every agent."""
         if mode not in MODES:
             raise SpecError(f"mode: unknown '{mode}', choose one of {', '.join(MODES)}")
         if colour_mode not in COLOUR_MODES:
@@ -425,6 +434,8 @@ class CrowdRenderer:
             )
         if len(plan.action) != len(crowd):
             raise SpecError(f"plan: {len(plan.action)} agents, the crowd has {len(crowd)}")
+        if visible is not None and len(visible) != len(crowd):
+            raise SpecError(f"visible: {len(visible)} agents, the crowd has {len(crowd)}")
         if mode == "cache" and len(plan.bake_slots) and int(plan.bake_slots.max()) >= self.capacity:
             raise SpecError(
                 f"plan: slot {int(plan.bake_slots.max())} is outside the renderer's "
@@ -456,11 +467,11 @@ class CrowdRenderer:
         # of the same frame (another viewport) uploads nothing.
         # The key holds the plan and the placements themselves: the id of a freed plan can come
         # back with the next one.
-        records_key = (plan, crowd.transforms, len(crowd), mode, colour_mode)
+        records_key = (plan, crowd.transforms, len(crowd), mode, colour_mode, visible)
         if not _same(records_key, self._records_key):
             # Blended and skinned instances start blocks of their own: every draw reads its
             # records from index 0 of its block.
-            blend, rest = self._instance_records(plan, crowd, mode, colour_mode)
+            blend, rest = self._instance_records(plan, crowd, mode, colour_mode, visible)
             self._instance_blocks = self._upload_blocks(
                 "instances", np.concatenate([_whole_blocks(blend), rest]), INSTANCE.per_block
             )
@@ -528,11 +539,13 @@ class CrowdRenderer:
             gpu_ms = backend.gpu_timer_end()
         return DrawTiming(cpu_ms, self._issue_s * 1e3, prepare_ms, gpu_ms)
 
-    def render(self, plan, crowd, camera, size, mode="cache", colour_mode="plain"):
+    def render(self, plan, crowd, camera, size, mode="cache", colour_mode="plain", visible=None):
         """Draw into the renderer's own (width, height) target and read the picture back:
         ((height, width, 4) uint8 RGBA, DrawTiming)."""
         target = self.target(*size)
-        timing = self.draw(plan, crowd, camera, mode, colour_mode, target, timed=True)
+        timing = self.draw(
+            plan, crowd, camera, mode, colour_mode, target, timed=True, visible=visible
+        )
         return self.backend.read_pixels(target), timing
 
     def cache_texels(self, name="cache") -> np.ndarray:

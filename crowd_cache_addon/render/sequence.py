@@ -30,6 +30,7 @@ from ..core.crowd import scatter
 from ..core.errors import SpecError
 from ..core.planner import PLANNERS, Planner, plan_timeline
 from ..core.policies import POLICIES
+from ..core.visibility import Visibility
 from . import BACKENDS
 from .cache_layout import DEFAULT_FORMAT
 from .camera import VIEWS, frame_crowd
@@ -133,20 +134,34 @@ def check_frame_outputs(out: str, frames, inputs=(), stats_path=None, numbers=No
 
 
 def _plans(
-    library, crowd_at, frame_numbers, cache_size, policy, planner, mode, fps, layout, prefetch
+    library,
+    crowd_at,
+    frame_numbers,
+    cache_size,
+    policy,
+    planner,
+    mode,
+    fps,
+    layout,
+    prefetch,
+    visible_of,
 ):
-    """Yield (frame, crowd, plan, planning ms) in order; OPT plans the whole range up front."""
+    """Yield (frame, crowd, visible, plan, planning ms) in order; OPT plans the whole range up
+    front. visible_of(crowd): the agents the camera sees (None: every agent); its time is part
+    of planning."""
     table = library.table
     if mode != "cache":
         for frame in frame_numbers:
             start = time.thread_time()
             crowd = crowd_at(frame)
-            plan = reference_plan(library, crowd.states_at(table, frame / fps), mode)
-            yield frame, crowd, plan, (time.thread_time() - start) * 1e3
+            visible = visible_of(crowd)
+            plan = reference_plan(library, crowd.states_at(table, frame / fps), mode, visible)
+            yield frame, crowd, visible, plan, (time.thread_time() - start) * 1e3
         return
     if POLICIES[policy].needs_future:
         start = time.thread_time()
         crowds = [crowd_at(frame) for frame in frame_numbers]
+        visible = [visible_of(c) for c in crowds]
         states = [c.states_at(table, f / fps) for c, f in zip(crowds, frame_numbers)]
         plans = plan_timeline(
             table,
@@ -156,9 +171,10 @@ def _plans(
             planner,
             layout.bytes_per_slot,
             prefetch=prefetch,
+            visible_per_frame=visible,
         )
         each = (time.thread_time() - start) * 1e3 / len(plans)
-        yield from zip(frame_numbers, crowds, plans, [each] * len(plans))
+        yield from zip(frame_numbers, crowds, visible, plans, [each] * len(plans))
         return
     runner = Planner(
         table, cache_size, policy, planner, bytes_per_key=layout.bytes_per_slot, prefetch=prefetch
@@ -166,8 +182,9 @@ def _plans(
     for frame in frame_numbers:
         start = time.thread_time()
         crowd = crowd_at(frame)
-        plan = runner.plan(crowd.states_at(table, frame / fps))
-        yield frame, crowd, plan, (time.thread_time() - start) * 1e3
+        visible = visible_of(crowd)
+        plan = runner.plan(crowd.states_at(table, frame / fps), visible=visible)
+        yield frame, crowd, visible, plan, (time.thread_time() - start) * 1e3
 
 
 def render_sequence(
@@ -192,10 +209,12 @@ def render_sequence(
     crowd_at=None,
     prefetch=False,
     cache_format=DEFAULT_FORMAT,
+    cull=True,
 ) -> dict:
     """Render frames START..END inclusive into out/frame_NNNN.png and write the stats JSON
     (options as api.render_frames checked them). crowd_at(frame) gives each frame's crowd
-    (default: the command line's walkers_for)."""
+    (default: the command line's walkers_for). cull: leave out the agents the camera does not
+    see (core/visibility.py), from the plan and from the draw."""
     # Refuses impossible caches before anything is written.
     renderer = CrowdRenderer(
         backend, character, library, cache_size, ground=True, cache_format=cache_format
@@ -212,6 +231,11 @@ def render_sequence(
             character.vertex_count, library.table.key_count, backend.max_texture_size, cache_format
         )
     files.make_folder(out, "--out")
+    seeing = Visibility(character, library) if cull else None
+
+    def visible_of(crowd):
+        return None if seeing is None else seeing.visible(crowd, camera.view_projection)
+
     records = []
     try:
         plans = _plans(
@@ -225,9 +249,12 @@ def render_sequence(
             fps,
             layout,
             prefetch,
+            visible_of,
         )
-        for i, (frame, crowd, plan, plan_ms) in enumerate(plans):
-            image, timing = renderer.render(plan, crowd, camera, resolution, mode, colour)
+        for i, (frame, crowd, visible, plan, plan_ms) in enumerate(plans):
+            image, timing = renderer.render(
+                plan, crowd, camera, resolution, mode, colour, visible=visible
+            )
             write_png(os.path.join(out, frame_name(frame)), image[..., :3])
             records.append(
                 {
@@ -246,7 +273,7 @@ def render_sequence(
                 progress.write(
                     f"\rframe {frame} ({i + 1}/{len(frame_numbers)}): "
                     f"{plan.stats.cache_updates} baked, {plan.stats.blended} blended, "
-                    f"{plan.stats.skinned} skinned, "
+                    f"{plan.stats.skinned} skinned, {plan.stats.culled} culled, "
                     f"cpu {plan_ms + timing.prepare_ms:.2f} ms   "
                 )
                 progress.flush()
@@ -270,6 +297,7 @@ def render_sequence(
         "policy": policy,
         "planner": planner,
         "prefetch": bool(prefetch),
+        "cull": bool(cull),
         "resolution": [width, height],
         "backend": backend.name,
         "cache": {
@@ -299,6 +327,7 @@ def summarise(records) -> dict:
         "cache_updates": int(sum(r["cache_updates"] for r in records)),
         "blended": int(sum(r["blended"] for r in records)),
         "skinned": int(sum(r["skinned"] for r in records)),
+        "culled": int(sum(r["culled"] for r in records)),
         "median_cpu_ms": median("cpu_ms"),
         "median_plan_ms": median("plan_ms"),
         "median_issue_ms": median("issue_ms"),

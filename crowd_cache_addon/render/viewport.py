@@ -64,11 +64,13 @@ def draw_plan(
     mode: str = "cache",
     colour_mode: str = "plain",
     camera: Camera | None = None,
+    visible=None,
 ) -> str | None:
     """Draw a crowd's planned frame into the bound framebuffer; None when drawn, else why not.
 
     camera: None takes the current region's matrices (bpy.context.region_data), as in a draw
-    handler; offscreen callers (tests, documentation pictures) pass their own.
+    handler; offscreen callers (tests, documentation pictures) pass their own. visible: the
+    agents to draw (core/visibility.py; None: all).
     """
     try:
         import gpu
@@ -94,6 +96,7 @@ def draw_plan(
             colour_mode=colour_mode,
             target=CURRENT_FRAMEBUFFER,
             clear=False,
+            visible=visible,
         )
         return None
     except Exception as error:

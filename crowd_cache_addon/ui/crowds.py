@@ -104,8 +104,9 @@ def new_viewport_renderer(crowd_settings, rt):
     return viewport.new_renderer(rt.character, rt.library, int(crowd_settings.cache_size))
 
 
-def render_plan(crowd_settings, rt, plan, crowd, camera=None):
-    """Draw one planned frame into the bound framebuffer (camera None: the current 3D view's)."""
+def render_plan(crowd_settings, rt, plan, crowd, camera=None, visible=None):
+    """Draw one planned frame into the bound framebuffer (camera None: the current 3D view's);
+    `visible`: the agents to draw (None: all)."""
     from ..render import viewport
 
     reason = viewport.draw_plan(
@@ -115,6 +116,7 @@ def render_plan(crowd_settings, rt, plan, crowd, camera=None):
         mode="cache",
         colour_mode=VIEWPORT_COLOURS[crowd_settings.colour_mode],
         camera=camera,
+        visible=visible,
     )
     if reason:
         raise CrowdCacheError(reason)

@@ -15,9 +15,11 @@ from __future__ import annotations
 import time
 
 import bpy
+import numpy as np
 
 from ..core import forecast
 from ..core.errors import CrowdCacheError
+from ..core.visibility import Visibility, culling_stats
 from . import crowds, handlers, sources, state
 from .validate import crowd_problem
 
@@ -50,12 +52,39 @@ def ensure_planner(crowd_settings, rt):
     return rt.planner
 
 
-def plan_frame(context, scene, crowd_settings, rt, planner):
-    """The FramePlan of the scene's current frame, computed once per frame."""
+def view_clip(context, camera=None):
+    """The clip matrix (projection @ view) of the view being drawn: `camera`'s, else the 3D view
+    region's; None where there is neither."""
+    if camera is not None:
+        return np.asarray(camera.view_projection, dtype=np.float64)
+    region_data = getattr(context, "region_data", None)
+    if region_data is None:
+        return None
+    return np.array(region_data.perspective_matrix, dtype=np.float64)
+
+
+def visible_agents(crowd_settings, rt, crowd, clip):
+    """(N,) bool, the agents of `crowd` the view of clip matrix `clip` sees (core/visibility.py);
+    None (every agent) when culling is off or there is no view. Kept while the crowd and the view
+    stay: a redraw of the same frame and view gives the same mask, and uploads nothing."""
+    if clip is None or not crowd_settings.cull:
+        return None
+    view = clip.tobytes()
+    if rt.visible is None or rt.visible_key[0] is not crowd or rt.visible_key[1] != view:
+        if rt.visibility is None or rt.visibility.character is not rt.character:
+            rt.visibility = Visibility(rt.character, rt.library)
+        rt.visible = rt.visibility.visible(crowd, clip)
+        rt.visible_key = (crowd, view)  # the crowd itself: its id could be a freed one's
+    return rt.visible
+
+
+def plan_frame(context, scene, crowd_settings, rt, planner, clip=None):
+    """The FramePlan of the scene's current frame, computed once per frame; its bins count the
+    agents the view of clip matrix `clip` sees (None: every agent)."""
     frame = scene.frame_current + scene.frame_subframe
     if rt.agents_key != agents_key(crowd_settings):  # a settings change shows on the next redraw
         rt.plan = None
-    if rt.plan is not None and rt.frame == frame:
+    if rt.plan is not None and rt.frame == frame and rt.plan_cull == crowd_settings.cull:
         return rt.plan, rt.plan_crowd
     crowd = crowd_for_frame(context, crowd_settings, rt, frame)
     table = rt.library.table
@@ -68,9 +97,10 @@ def plan_frame(context, scene, crowd_settings, rt, planner):
             for i in range(1, crowd_settings.lookahead + 1)
         ]
     states = crowd.states_at(table, seconds)
-    rt.plan = planner.plan(states, future)
+    visible = visible_agents(crowd_settings, rt, crowd, clip)
+    rt.plan = planner.plan(states, future, visible=visible)
     rt.dispersion = forecast.dispersion(table, states)  # how far from the forecast's crowd
-    rt.frame, rt.plan_crowd = frame, crowd
+    rt.frame, rt.plan_crowd, rt.plan_cull = frame, crowd, crowd_settings.cull
     state.counters["plans"] += 1
     _tag_sidebar(
         context
@@ -110,10 +140,14 @@ def plan_and_draw(context, scene, crowd_settings, rt, camera=None) -> bool:
         rt.renderer = crowds.new_viewport_renderer(crowd_settings, rt)
         planner.reset()  # a new GPU cache is empty, so the planner's must be too
         rt.plan = None
-    plan, crowd = plan_frame(context, scene, crowd_settings, rt, planner)
+    clip = view_clip(context, camera) if drawn else None
+    plan, crowd = plan_frame(context, scene, crowd_settings, rt, planner, clip)
+    # This view's own mask: another viewport of the same frame sees other agents, drawn from the
+    # frame's one plan (blended where their keys are cached, else skinned).
+    visible = visible_agents(crowd_settings, rt, crowd, clip)
     if drawn:
         try:
-            crowds.render_plan(crowd_settings, rt, plan, crowd, camera)
+            crowds.render_plan(crowd_settings, rt, plan, crowd, camera, visible)
         except Exception:
             # The bakes may not have happened: drop the GPU cache (and with it, on the next draw,
             # the planner's state) rather than blend keys that were never baked.
@@ -122,6 +156,7 @@ def plan_and_draw(context, scene, crowd_settings, rt, camera=None) -> bool:
             raise
     rt.stats = dict(
         plan.stats.as_dict(),
+        **culling_stats(visible, len(crowd)),
         agents=len(crowd),
         drawn=drawn,
         ms=(time.perf_counter() - start) * 1000.0,

@@ -191,6 +191,7 @@ class CROWD_CACHE_PT_cache(_CrowdSubPanel, bpy.types.Panel):
             layout.prop(crowd_settings, "lookahead")
         layout.prop(crowd_settings, "planner")
         layout.prop(crowd_settings, "prefetch")
+        layout.prop(crowd_settings, "cull")
         layout.prop(crowd_settings, "colour_mode")
 
 
@@ -205,6 +206,8 @@ class CROWD_CACHE_PT_stats(_CrowdSubPanel, bpy.types.Panel):
         placeholder = state.PLACEHOLDER
         rows = (
             ("Agents", stats.get("agents", placeholder)),
+            ("Visible", stats.get("visible", placeholder)),
+            ("Culled", stats.get("culled", placeholder)),
             ("Blended", stats.get("blended", placeholder)),
             ("Skinned", stats.get("skinned", placeholder)),
             ("Bakes", stats.get("cache_updates", placeholder)),

@@ -201,6 +201,12 @@ class CrowdCacheCrowd(bpy.types.PropertyGroup):
         description="Fill empty cache slots ahead of need with the other keyframes of the actions "
         "in use: a costlier first frame, nothing left to bake when the cache holds them all",
     )
+    cull: BoolProperty(
+        name="Cull",
+        default=True,
+        description="Plan and draw only the agents the view sees (their bounds over all their "
+        "actions against the view's frustum); the picture does not change",
+    )
     colour_mode: EnumProperty(name="Colour", items=COLOUR_MODES, default="ACTION")
 
 

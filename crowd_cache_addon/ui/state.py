@@ -28,11 +28,15 @@ class CrowdRuntime:
     dirty: bool = True
     frame: Any = None  # the scene frame the current plan is for
     plan: Any = None
+    plan_cull: bool = True  # the crowd's Cull setting the plan was made with
     plan_crowd: Any = None  # the core.crowd.Crowd the plan was made for
     error: str = ""  # one line for the panel; the crowd is skipped while it is set
     stats: dict = field(default_factory=dict)  # the last frame's figures, for the panel
     suggestion: tuple = ()  # (settings key, cache size) from crowds.suggested_cache_size
     dispersion: float = 1.0  # core.forecast.dispersion of the last planned frame
+    visibility: Any = None  # core.visibility.Visibility of the character (its action boxes)
+    visible_key: tuple = ()  # (crowd, clip matrix bytes) the mask `visible` is for
+    visible: Any = None  # (N,) bool: the agents the last view drawn sees; None: all of them
 
     def free_gpu(self):
         renderer, self.renderer = self.renderer, None

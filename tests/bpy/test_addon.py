@@ -339,6 +339,47 @@ def test_offscreen_draw_through_the_handler_function(demo_crowd):
     assert state.counters["callback_errors"] == 0
 
 
+def test_the_viewport_culls_what_its_view_does_not_see(demo_crowd):
+    """Drawn through the handler with a view that sees part of the crowd: the plan counts the
+    visible agents only, the statistics show visible and culled, and with Cull off every agent is
+    planned and drawn, in the same picture."""
+    import gpu
+
+    from crowd_cache_addon.render import viewport
+    from crowd_cache_addon.render.camera import frame_crowd
+
+    scene, crowd_settings = demo_crowd
+    crowd_settings.agent_count, crowd_settings.cache_size = 200, 16
+    crowd_settings.colour_mode = "PLAIN"
+    scene.frame_set(3)
+    viewport.blender_backend()
+    assert draw_handler.draw_crowds(bpy.context) == 1  # no view: planned only, nothing culled
+    rt = state.runtime(scene, crowd_settings)
+    assert rt.stats["culled"] == 0 and rt.stats["visible"] == 200
+    camera = frame_crowd(rt.scatter_crowd.transforms, rt.character.bounds(), 1.0, "eye")
+    pictures, stats = [], []
+    offscreen = gpu.types.GPUOffScreen(96, 96)
+    try:
+        with offscreen.bind():
+            framebuffer = gpu.state.active_framebuffer_get()
+            for cull in (True, False):
+                crowd_settings.cull = cull
+                framebuffer.clear(color=(0.0, 0.0, 0.0, 1.0), depth=1.0)
+                assert draw_handler.draw_crowds(bpy.context, camera) == 1, rt.error
+                pixels = np.asarray(framebuffer.read_color(0, 0, 96, 96, 4, 0, "UBYTE"))
+                pictures.append(pixels.ravel(order="F").reshape(96, 96, 4)[..., :3].astype(int))
+                stats.append(dict(rt.stats))
+    finally:
+        offscreen.free()
+    culled, every = stats
+    assert culled["culled"] > 0 and culled["visible"] + culled["culled"] == 200
+    assert culled["blended"] + culled["skinned"] == culled["visible"]
+    assert every["culled"] == 0 and every["blended"] + every["skinned"] == 200
+    assert (pictures[0].sum(axis=-1) > 0).mean() > 0.05  # agents are in the picture
+    assert (np.abs(pictures[0] - pictures[1]).max(axis=-1) > 2).mean() <= 0.002
+    assert state.counters["callback_errors"] == 0
+
+
 def test_moving_a_point_replans_the_same_frame(empty_file):
     scene = empty_file
     crowd_settings = crowds.add_crowd(scene, build_demo(scene, name="Hero"), "points")

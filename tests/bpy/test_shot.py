@@ -237,6 +237,7 @@ def test_the_crowds_pixels_are_what_the_viewport_draw_function_draws(frame_two):
     assert mask.sum() > 500
     assert differ.mean() <= 0.001
     assert [s["crowd"] for s in stats] == ["Crowd"] and stats[0]["agents"] == 36
+    assert stats[0]["visible"] + stats[0]["culled"] == 36  # the shot's camera culls
 
 
 def test_a_playblast_plans_as_playing_does(saved_shot):

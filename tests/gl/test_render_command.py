@@ -93,6 +93,24 @@ def test_two_chunks_give_the_same_pictures_as_one_pass(tmp_path):
     assert second[0]["cache_updates"] > one[2]["cache_updates"]
 
 
+def test_culling_draws_the_same_pictures_and_counts_the_culled(tmp_path):
+    """The eye view runs out of the picture: the agents it does not see are culled (neither
+    planned nor drawn) and the pictures are those of --no-cull."""
+    culled, every = tmp_path / "culled", tmp_path / "every"
+    options = ["--frames", "1:3", "--view", "eye", "--agents", "144"]
+    render(culled, *options)
+    render(every, *options, "--no-cull")
+    for n in range(1, 4):
+        a, b = picture(culled / f"frame_{n:04d}.png"), picture(every / f"frame_{n:04d}.png")
+        assert (np.abs(a - b).max(axis=2) > 2).mean() <= 0.001
+    stats = json.loads((culled / "stats.json").read_text())
+    assert stats["cull"] is True and stats["summary"]["culled"] > 0
+    for f in stats["per_frame"]:
+        assert f["blended"] + f["skinned"] == f["visible"] == 144 - f["culled"]
+    plain = json.loads((every / "stats.json").read_text())
+    assert plain["cull"] is False and plain["summary"]["culled"] == 0
+
+
 @pytest.mark.parametrize(
     "options, words",
     [

@@ -351,3 +351,42 @@ def test_each_frame_draws_its_own_plan_when_plans_come_and_go(backend, synthetic
         expected, _ = render_mode(fresh, library, states, crowd, camera, (48, 48), "skin")
         fresh.free()
         assert np.array_equal(picture, expected), t
+
+
+def test_culling_leaves_the_picture_as_it_was(backend, synthetic):
+    """The agents core/visibility.py culls are wholly outside the view: drawn or not, the picture
+    is the same, to the pixel where every agent is skinned, and within rasterisation ties where
+    the cache (planned for the visible agents only) blends some."""
+    from crowd_cache_addon.core.visibility import Visibility
+
+    character, library = synthetic
+    table = library.table
+    crowd = scatter(table, 400, seed=3, spacing=0.8)
+    camera = frame_crowd(crowd.transforms, character.bounds(), SIZE[0] / SIZE[1], "eye")
+    visible = Visibility(character, library).visible(crowd, camera.view_projection)
+    assert 0.05 < 1 - visible.mean() < 0.9  # the eye view runs out of the picture: some culled
+    renderer = CrowdRenderer(backend, character, library, 5)
+    states = crowd.states_at(table, 0.4)
+    for mode in ("skin", "static"):
+        every, _ = renderer.render(reference_plan(library, states, mode), crowd, camera, SIZE, mode)
+        culled_plan = reference_plan(library, states, mode, visible)
+        culled, _ = renderer.render(culled_plan, crowd, camera, SIZE, mode, visible=visible)
+        assert (every == culled).all()
+        stats = culled_plan.stats
+        assert (stats.visible, stats.culled) == (visible.sum(), len(crowd) - visible.sum())
+        assert stats.skinned == (visible.sum() if mode == "skin" else 0)
+    # Drawing only a few agents does change it: the comparison above can fail.
+    few = visible & (np.arange(len(crowd)) % 2 == 0)
+    half, _ = renderer.render(
+        reference_plan(library, states, "skin"), crowd, camera, SIZE, "skin", visible=few
+    )
+    assert differing_fraction(half, every) > 0.01
+    planner, culling_planner = Planner(table, 5), Planner(table, 5)
+    for frame in range(3):
+        states = crowd.states_at(table, frame / 24)
+        every, _ = renderer.render(planner.plan(states), crowd, camera, SIZE, "cache")
+        plan = culling_planner.plan(states, visible=visible)
+        culled, _ = renderer.render(plan, crowd, camera, SIZE, "cache", visible=visible)
+        assert differing_fraction(every, culled) <= 0.001
+        assert plan.stats.visible == int(visible.sum())
+    renderer.free()

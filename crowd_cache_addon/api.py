@@ -239,6 +239,8 @@ def render_frames(
     prefetch: bool = False,
     cache_format: str | None = None,
     cull: bool = True,
+    detail: bool = True,
+    pixel_error: float = 1.0,
 ) -> dict:
     """Render frames START..END (inclusive) of a scattered crowd of `source` ('demo' or a file) into
     out/frame_NNNN.png and out/stats.json (or `stats_path`); returns the stats. Every option,
@@ -246,7 +248,7 @@ def render_frames(
     (docs/limits.md)."""
     import os
 
-    from .core import files
+    from .core import files, lod
     from .core.errors import SpecError
     from .render import make_backend
     from .render.cache_layout import DEFAULT_FORMAT, FORMATS
@@ -267,6 +269,7 @@ def render_frames(
         seed,
         backend,
     )
+    lod.check_pixel_error(pixel_error, "--lod-error")
     cache_format = cache_format or DEFAULT_FORMAT
     if cache_format not in FORMATS:
         raise SpecError(
@@ -306,6 +309,8 @@ def render_frames(
             prefetch=prefetch,
             cache_format=cache_format,
             cull=cull,
+            detail=detail,
+            pixel_error=pixel_error,
         )
     finally:
         gpu.close()

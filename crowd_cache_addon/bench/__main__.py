@@ -22,6 +22,7 @@ MODULES = {
     "scalability": "gpu",
     "locomotion": "locomotion",
     "blender_modes": "gpu",
+    "lod": "lod",
 }
 
 

@@ -129,6 +129,34 @@ def targets(sections: dict) -> list[dict]:
                 goal,
                 better="lower",
             )
+    detail = _result(sections, "lod")
+    if detail:
+        judged = detail["agents"] == 10000  # the goals are for 10,000 agents, full frame
+        goals = {"eye": 4.0, "overview": 2.0}
+        for camera, runs in detail["cameras"].items():
+            for name, run in runs.items():
+                if not name.startswith("lod"):
+                    continue
+                add(
+                    f"culling + levels of detail ({name}), {camera} camera, frame time "
+                    "against neither",
+                    run["speedup"],
+                    goals.get(camera) if judged else None,
+                )
+                add(
+                    f"culling + levels of detail ({name}), {camera} camera, pixels differing "
+                    "by more than 8/255",
+                    run["differing_8"],
+                    0.01 if judged else None,
+                    better="lower",
+                )
+        add(
+            "culling, choice of level and planning, ms per frame, "
+            f"{detail['cpu']['agents']} agents",
+            detail["cpu"]["total_ms"],
+            20.0 if detail["cpu"]["agents"] == 100000 else None,
+            better="lower",
+        )
     return rows
 
 
@@ -897,6 +925,45 @@ def tables(results: dict) -> str:
                 ],
                 rows,
             )
+        )
+    detail = _result(sections, "lod")
+    if detail:
+        rows = [
+            [
+                camera,
+                name,
+                _fmt(run["frame_ms"], 1),
+                _fmt(run["speedup"]),
+                f"{run['visible']:.0f}",
+                " / ".join(f"{n:.0f}" for n in run.get("levels", [])),
+                f"{100 * run['differing_8']:.2f}%",
+                f"{100 * run['differing_2']:.2f}%",
+            ]
+            for camera, runs in detail["cameras"].items()
+            for name, run in runs.items()
+        ]
+        levels = detail["levels"]
+        cpu = detail["cpu"]
+        parts.append(
+            f"## Culling and levels of detail ({detail['agents']:,} agents, "
+            f"{detail['resolution'][0]}x{detail['resolution'][1]}, levels of "
+            f"{' / '.join(map(str, levels['triangles']))} triangles)\n"
+            + markdown(
+                [
+                    "camera",
+                    "run",
+                    "frame ms",
+                    "speed-up",
+                    "visible",
+                    "agents per level",
+                    "pixels > 8/255",
+                    "pixels > 2/255",
+                ],
+                rows,
+            )
+            + f"\n\nCPU at {cpu['agents']:,} agents, ms per frame: culling "
+            f"{_fmt(cpu['cull_ms'])}, choice of level {_fmt(cpu['levels_ms'])}, planning "
+            f"{_fmt(cpu['plan_ms'])}, together {_fmt(cpu['total_ms'])}"
         )
     if results.get("targets"):
         rows = [

@@ -110,6 +110,18 @@ def profile(name: str) -> dict:
             "frames_per_round": 1,
         },
         "locomotion": {"characters": ["demo", "CesiumMan"], "agents": 64, "frames": 240},
+        "lod": {
+            "agents": 10000,
+            "resolution": list(CONFIGURATIONS["full-frame"]["resolution"]),
+            "spread": 2.0,
+            "cache_size": 64,
+            "cameras": ["eye", "overview"],
+            "pixel_errors": [0.25, 0.5, 1.0],
+            "warm": 2,
+            "rounds": 3,
+            "cpu_agents": 100000,
+            "cpu_frames": 20,
+        },
     }
     if name == "full":
         return full
@@ -132,6 +144,7 @@ def profile(name: str) -> dict:
     quick["scalability"].update(agents=2000, warm=1, rounds=2)
     quick["locomotion"].update(agents=32, frames=120)
     quick["blender_modes"].update(agents=256, warm=1, rounds=3)
+    quick["lod"].update(agents=2000, warm=1, rounds=2, cpu_frames=10)
     if name == "quick":
         return quick
     tiny = json.loads(json.dumps(quick))
@@ -159,6 +172,9 @@ def profile(name: str) -> dict:
     )
     tiny["scalability"].update(agents=32, configurations=small, cache_sizes=[8, 16])
     tiny["locomotion"].update(agents=4, frames=48)
+    tiny["lod"].update(
+        agents=32, resolution=[64, 64], pixel_errors=[1.0], rounds=1, cpu_agents=1000, cpu_frames=2
+    )
     tiny["blender_modes"].update(
         agents=16, configurations={"vertex-bound": small["vertex-bound"]}, cache_sizes=[8], rounds=1
     )

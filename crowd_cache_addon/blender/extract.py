@@ -20,11 +20,13 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..core import root_motion
+from .. import simplify
+from ..core import lod, root_motion
 from ..core.animation import DEFAULT_RATE, Action, ActionTable
 from ..core.character import INFLUENCES, OBJECT_BONE, AnimationLibrary, Character, WeightReport
 from ..core.dual_quaternion import BLOCK_ROWS, dual_quaternion_blocks
 from ..core.errors import CharacterError
+from ..core.skinning import keyframe_poses
 from ..core.texture import TextureLayout, rows_per_bone
 from . import binding, sampling, snapshot, weights
 from .binding import ARMATURE, BONE, MeshBinding, character_meshes
@@ -609,7 +611,13 @@ def extract(
                 progress(i + 1, len(samplings))
         character.warnings += watch_before(rig, samplings)
     _check_finite(character, sampled, samplings)
-    return character, build_library(rig, character, samplings, sampled, motions, loops)
+    library = build_library(rig, character, samplings, sampled, motions, loops)
+    if simplify.available():  # where the simplifier's wheel is missing: the full mesh only
+        poses = keyframe_poses(character, library)
+        character.detail = lod.make_levels(
+            character.positions, character.triangles, simplify.simplify, poses
+        )
+    return character, library
 
 
 def _check_finite(character, sampled, samplings):

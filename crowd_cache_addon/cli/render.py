@@ -45,6 +45,8 @@ CROWD_OPTIONS = (
     "actions",
     "armature",
     "no_cull",
+    "no_lod",
+    "lod_error",
 )
 SHOT_OPTIONS = ("camera", "movie")  # for a saved shot only
 DEFAULT_FRAMES = (1, 48)
@@ -82,6 +84,18 @@ def add_arguments(parser):
         "default and never changes the picture)",
     )
     parser.add_argument(
+        "--no-lod",
+        action="store_true",
+        help="every agent draws the full mesh (by default each draws the coarsest level of "
+        "detail whose error stays within --lod-error pixels)",
+    )
+    parser.add_argument(
+        "--lod-error",
+        type=float,
+        default=1.0,
+        help="the levels of detail's error bound, in pixels of the picture (default 1)",
+    )
+    parser.add_argument(
         "--cache-format",
         default=None,
         help="compact (8 bytes per cached vertex, the default) or full (16)",
@@ -107,8 +121,8 @@ def add_arguments(parser):
     parser.add_argument(
         "--colour",
         default="plain",
-        help="plain (a tint per agent), action (a hue per action) or state (green blended, "
-        "orange skinned) (default plain)",
+        help="plain (a tint per agent), action (a hue per action), state (green blended, "
+        "orange skinned) or lod (white full detail, then blue, yellow, red) (default plain)",
     )
     parser.add_argument(
         "--camera", default=None, help="a saved shot: the camera object (default: the scene's)"
@@ -153,6 +167,8 @@ def run(args) -> int:
         prefetch=args.prefetch,
         cache_format=args.cache_format,
         cull=not args.no_cull,
+        detail=not args.no_lod,
+        pixel_error=args.lod_error,
     )
     s = stats["summary"]
     cpu = "n/a" if s["median_cpu_ms"] is None else f"{s['median_cpu_ms']:.2f} ms"

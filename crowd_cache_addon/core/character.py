@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .animation import Action, ActionTable
+from .lod import DetailLevels
 from .root_motion import Motion
 
 INFLUENCES = 4
@@ -49,6 +50,8 @@ class Character:
     # (V,) bool: skinned with dual quaternions (Blender's Preserve Volume); None: no vertex is
     dual_quaternion: np.ndarray | None = None
     object_bone: int | None = None  # index of the object bone in bone_names, if there is one
+    # Levels of detail over these vertices (core/lod.py), made at extraction; None: the mesh only
+    detail: DetailLevels | None = None
 
     @property
     def uses_dual_quaternions(self) -> bool:

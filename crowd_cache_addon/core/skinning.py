@@ -151,3 +151,17 @@ def skin_between(
         return p0, n0
     p1, n1 = skin_keyframe(character, library, action, keyframe + 1)
     return (1.0 - weight) * p0 + weight * p1, _normalise((1.0 - weight) * n0 + weight * n1)
+
+
+def keyframe_poses(character, library, most: int = 8) -> np.ndarray:
+    """(K, V, 3) skinned positions of up to `most` keyframes: a few of every action, spread over
+    it (the poses a level of detail's error is measured in, core/lod.py)."""
+    per_action = max(1, most // max(1, len(library.matrices)))
+    matrices, blocks = [], []
+    for a, keys in enumerate(library.matrices):  # a loop over actions
+        for k in np.unique(np.linspace(0, len(keys) - 1, per_action + 1)[:-1].round().astype(int)):
+            matrices.append(keys[k])
+            if library.dual_quaternions is not None:
+                blocks.append(library.dual_quaternions[a][k])
+    matrices, blocks = matrices[:most], blocks[:most]
+    return skin_positions(character, np.stack(matrices), np.stack(blocks) if blocks else None)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import lod
 from .skinning import skin_positions
 
 
@@ -36,8 +37,9 @@ def frustum_planes(view_projection: np.ndarray) -> np.ndarray:
 
 
 def spheres(transforms: np.ndarray, action: np.ndarray, boxes: np.ndarray):
-    """(centres (N, 3), radii (N,)) float32 in world space of each agent's action box: its centre
-    placed by the transform, its half diagonal times the transform's largest axis scale."""
+    """(centres (N, 3), radii (N,), scales (N,)) float32 in world space of each agent's action
+    box: its centre placed by the transform, its half diagonal times the transform's largest axis
+    scale (`scales`)."""
     m = np.asarray(transforms, dtype=np.float32)
     centre = np.ones((len(boxes), 4), np.float32)
     centre[:, :3] = (boxes[:, 0] + boxes[:, 1]) / 2.0
@@ -48,7 +50,7 @@ def spheres(transforms: np.ndarray, action: np.ndarray, boxes: np.ndarray):
     squares = np.einsum("nij,nij->jn", m[:, :, :3], m[:, :, :3])
     scale = np.sqrt(np.maximum(np.maximum(squares[0], squares[1]), squares[2]))
     # 0.1% more: float32's rounding of the distances never culls a sphere that touches a plane.
-    return centres, 1.001 * np.take(reach, action) * scale
+    return centres, 1.001 * np.take(reach, action) * scale, scale
 
 
 class Visibility:
@@ -59,6 +61,7 @@ class Visibility:
         self.character, self.library = character, library
         self._boxes = np.zeros((len(library.matrices), 2, 3))
         self._known = np.zeros(len(library.matrices), bool)
+        self._spheres_key = self._spheres_of = None
 
     def boxes(self, actions) -> np.ndarray:
         """(actions, 2, 3) boxes of every action, those of `actions` made if they were not."""
@@ -69,11 +72,20 @@ class Visibility:
                 self._known[a] = True
         return self._boxes
 
+    def _spheres(self, crowd):
+        """spheres() of the crowd, kept while its arrays stay (culling and the choice of level
+        of one frame share them)."""
+        key = (crowd.transforms, crowd.action)
+        if self._spheres_key is None or any(a is not b for a, b in zip(key, self._spheres_key)):
+            self._spheres_of = spheres(crowd.transforms, crowd.action, self.boxes(crowd.action))
+            self._spheres_key = key
+        return self._spheres_of
+
     def visible(self, crowd, view_projection) -> np.ndarray:
         """(N,) bool: the agents of `crowd` whose bounds reach into the clip matrix's frustum."""
         if not len(crowd):
             return np.zeros(0, bool)
-        centres, radii = spheres(crowd.transforms, crowd.action, self.boxes(crowd.action))
+        centres, radii, _scales = self._spheres(crowd)
         planes = frustum_planes(view_projection).astype(np.float32)
         # Signed distances to the six planes, plus the radius: all >= 0 where the sphere reaches
         # inside every plane.
@@ -84,6 +96,47 @@ class Visibility:
         for row in distance[1:]:  # five more planes, each over every agent
             inside &= row >= 0.0
         return inside
+
+    def pixels_per_unit(self, crowd, view_projection, size) -> np.ndarray:
+        """(N,) float64: how many pixels one unit of the character's own space covers at the near
+        side of each agent's bounds, through the clip matrix into a picture of `size` (width,
+        height); infinite where the bounds reach the camera's plane."""
+        if not len(crowd):
+            return np.zeros(0)
+        centres, radii, scales = self._spheres(crowd)
+        m = np.asarray(view_projection, dtype=np.float64)
+        width, height = size
+        # Rows 0 and 1 of the clip matrix scale a world length to half the picture's width and
+        # height at clip w = 1; w is the depth along the view (perspective) or 1 (orthographic).
+        half = max(np.linalg.norm(m[0, :3]) * width, np.linalg.norm(m[1, :3]) * height) / 2.0
+        w = centres.astype(np.float64) @ m[3, :3] + m[3, 3]
+        nearest = w - radii * np.linalg.norm(m[3, :3])
+        with np.errstate(divide="ignore"):
+            return np.where(nearest > 1e-6, half * scales / np.maximum(nearest, 1e-6), np.inf)
+
+
+def needed_levels(seeing, detail, crowd, clip, size, visible, pixel_error=lod.PIXEL_ERROR):
+    """(N,) int8: the coarsest level of `detail` each agent of `crowd` may draw in a picture of
+    `size` through clip matrix `clip` (core/lod.py); culled agents (not `visible`, None: every
+    agent seen) the coarsest, so that they hold no finer level in a history."""
+    coarsest = detail.count - 1
+    if coarsest == 0:
+        return np.zeros(len(crowd), np.int8)
+    ppu = seeing.pixels_per_unit(crowd, clip, size)
+    need = lod.needed_levels(ppu, detail.errors, pixel_error)
+    if visible is not None:
+        need[~visible] = coarsest
+    return need
+
+
+def level_stats(levels, visible, agents: int, level_count: int) -> dict:
+    """The statistics' 'levels': visible agents per level of detail (`levels` None: every one at
+    the full mesh; `visible` None: every agent visible)."""
+    if levels is None:
+        shown = agents if visible is None else int(np.count_nonzero(visible))
+        return {"levels": [shown] + [0] * (level_count - 1)}
+    drawn = np.asarray(levels) if visible is None else np.asarray(levels)[visible]
+    return {"levels": np.bincount(drawn, minlength=level_count)[:level_count].tolist()}
 
 
 def culling_stats(visible: np.ndarray | None, agents: int) -> dict:

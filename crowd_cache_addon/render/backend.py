@@ -96,9 +96,10 @@ class Backend(ABC):
         """Replace a block's whole contents (the same number of bytes); returns the handle."""
 
     @abstractmethod
-    def mesh(self, attributes: dict[str, np.ndarray], triangles: np.ndarray):
+    def mesh(self, attributes: dict[str, np.ndarray], triangles: np.ndarray, levels=()):
         """Vertex buffers (name -> (V, k) float32, names of interface.MESH_INPUTS) and an index
-        buffer of (T, 3) uint32 triangles."""
+        buffer of (T, 3) uint32 triangles; `levels`: more index buffers over the same vertices
+        (levels of detail), drawn with draw(level=1, 2, ...)."""
 
     @abstractmethod
     def target(self, width: int, height: int):
@@ -124,10 +125,11 @@ class Backend(ABC):
         uniforms: dict,
         depth: bool = True,
         blocks: dict | None = None,
+        level: int = 0,
     ):
-        """Draw `instances` instances of the mesh: primitive 'TRIS' uses its triangles, 'POINTS'
-        one point per vertex. `textures` maps sampler names to texture handles, `blocks` block
-        names to uniform blocks."""
+        """Draw `instances` instances of the mesh: primitive 'TRIS' uses its triangles (level 0)
+        or those of `level`, 'POINTS' one point per vertex. `textures` maps sampler names to
+        texture handles, `blocks` block names to uniform blocks."""
 
     @abstractmethod
     def read_pixels(self, target) -> np.ndarray:

@@ -115,7 +115,7 @@ class _Program:
 
 
 class _Mesh:
-    def __init__(self, attributes: dict, triangles: np.ndarray):
+    def __init__(self, attributes: dict, triangles: np.ndarray, levels=()):
         layout = gpu.types.GPUVertFormat()
         arrays = {}
         for name, values in attributes.items():
@@ -125,12 +125,16 @@ class _Mesh:
         self.vertices = gpu.types.GPUVertBuf(layout, self.vertex_count)
         for name, values in arrays.items():
             self.vertices.attr_fill(name, values)
-        triangles = np.ascontiguousarray(triangles, dtype=np.uint32)
-        self.indices = gpu.types.GPUIndexBuf(type="TRIS", seq=triangles)
-        self.batches = {
-            "TRIS": gpu.types.GPUBatch(type="TRIS", buf=self.vertices, elem=self.indices),
-            "POINTS": gpu.types.GPUBatch(type="POINTS", buf=self.vertices),
-        }
+        # One index buffer and batch per level of detail, all over the same vertex buffer.
+        self.indices = [
+            gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(t, dtype=np.uint32))
+            for t in (triangles, *levels)
+        ]
+        self.levels = [
+            gpu.types.GPUBatch(type="TRIS", buf=self.vertices, elem=indices)
+            for indices in self.indices
+        ]
+        self.points = gpu.types.GPUBatch(type="POINTS", buf=self.vertices)
 
 
 def _new_texture(size, format, what, **options):
@@ -254,8 +258,8 @@ class BlenderBackend(Backend):
         block.update(np.ascontiguousarray(data))  # copies exactly the block's own size
         return block
 
-    def mesh(self, attributes, triangles):
-        return _Mesh(attributes, triangles)
+    def mesh(self, attributes, triangles, levels=()):
+        return _Mesh(attributes, triangles, levels)
 
     def target(self, width, height):
         return _Target(width, height, self.max_texture_size)
@@ -284,6 +288,7 @@ class BlenderBackend(Backend):
         uniforms,
         depth=True,
         blocks=None,
+        level=0,
     ):
         if instances <= 0:
             return
@@ -302,9 +307,8 @@ class BlenderBackend(Backend):
                 shader.uniform_block(name, blocks[name])
             for name, value in uniforms.items():
                 program.set_uniform(name, value)
-            mesh.batches[primitive].draw_instanced(
-                shader, instance_start=0, instance_count=int(instances)
-            )
+            batch = mesh.levels[level] if primitive == "TRIS" else mesh.points
+            batch.draw_instanced(shader, instance_start=0, instance_count=int(instances))
             gpu.state.program_point_size_set(False)
 
     def read_pixels(self, target):
@@ -370,7 +374,7 @@ class BlenderBackend(Backend):
         if isinstance(resource, (_Target, _TextureTarget)):
             resource.colour = resource.depth = None
         elif isinstance(resource, _Mesh):
-            resource.batches = resource.vertices = resource.indices = None
+            resource.levels = resource.points = resource.vertices = resource.indices = None
 
     def driver_info(self):
         return {

@@ -128,3 +128,22 @@ def frame_crowd(
     # Zoom by narrowing the field of view about the framed centre.
     zoomed_fov = 2.0 * np.degrees(np.arctan(tan_y / zoom))
     return Camera(look_at(eye, centre), perspective(zoomed_fov, aspect, near, far))
+
+
+def inside_crowd(
+    transforms: np.ndarray, character_bounds, aspect: float, fov_y_degrees: float = 50.0
+) -> Camera:
+    """An eye-level camera standing inside the crowd: at a character's eye height, a fifth of
+    the way in from the crowd's -y edge, looking along +y across it, so that most agents are far
+    away or off to the sides (the `lod` bench section's eye-level view)."""
+    lo, hi = (np.asarray(b, dtype=np.float64) for b in character_bounds)
+    height = float(hi[2] - lo[2])
+    positions = np.asarray(transforms, dtype=np.float64)[:, :, 3]
+    low, high = positions.min(axis=0), positions.max(axis=0)
+    centre_x = (low[0] + high[0]) / 2.0
+    eye = np.array([centre_x, low[1] + 0.2 * (high[1] - low[1]), low[2] + 0.92 * height])
+    target = np.array([centre_x, high[1], low[2] + 0.6 * height])
+    reach = float(np.linalg.norm(high[:2] - low[:2])) + 2.0 * height
+    return Camera(
+        look_at(eye, target), perspective(fov_y_degrees, aspect, 0.05 * height, 1.5 * reach)
+    )

@@ -21,7 +21,7 @@ import numpy as np
 
 from .interface import INSTANCE
 
-COLOUR_MODES = ("plain", "action", "state")
+COLOUR_MODES = ("plain", "action", "state", "lod")
 
 # Clothing-like colours; each agent takes one, a little lighter or darker.
 _PALETTE = np.array(
@@ -44,6 +44,10 @@ _PALETTE = np.array(
 # Colour mode "state": blended from the cache, skinned, drawn in the rest pose (static).
 _STATE_COLOURS = np.array([(0.20, 0.70, 0.45), (0.90, 0.45, 0.15), (0.55, 0.55, 0.60)], np.float32)
 BLENDED, SKINNED, REST = range(3)
+# Colour mode "lod": full detail, then each coarser level (core/lod.py), the last repeated.
+_LEVEL_COLOURS = np.array(
+    [(0.92, 0.92, 0.92), (0.25, 0.62, 0.95), (0.95, 0.80, 0.20), (0.90, 0.30, 0.25)], np.float32
+)
 
 
 def agent_tints(count: int) -> np.ndarray:
@@ -62,12 +66,17 @@ def action_colours(action: np.ndarray) -> np.ndarray:
     return (0.55 + 0.65 * (rgb - 0.55)).astype(np.float32)
 
 
-def colours(mode: str, tints: np.ndarray, action: np.ndarray, state: int) -> np.ndarray:
-    """(n, 3) colours of instances with these tints and actions, all drawn in one `state`."""
+def colours(
+    mode: str, tints: np.ndarray, action: np.ndarray, state: int, level: int = 0
+) -> np.ndarray:
+    """(n, 3) colours of instances with these tints and actions, all drawn in one `state` and at
+    one level of detail."""
     if mode == "action":  # keep a little of the agent's own tint so neighbours stay apart
         return 0.8 * action_colours(action) + 0.2 * tints
     if mode == "state":
         return 0.85 * _STATE_COLOURS[state] + 0.15 * tints
+    if mode == "lod":
+        return 0.85 * _LEVEL_COLOURS[min(level, len(_LEVEL_COLOURS) - 1)] + 0.15 * tints
     return tints
 
 

@@ -26,36 +26,44 @@ _FORMATS = {
 
 
 class _Mesh:
-    def __init__(self, ctx, attributes, triangles):
+    def __init__(self, ctx, attributes, triangles, levels=()):
         self.ctx = ctx
         self.buffers = {
             name: ctx.buffer(np.ascontiguousarray(a, dtype=np.float32).tobytes())
             for name, a in attributes.items()
         }
         self.components = {name: a.shape[1] for name, a in attributes.items()}
-        self.index = ctx.buffer(np.ascontiguousarray(triangles, dtype=np.uint32).tobytes())
-        # What one draw covers: every index of the triangles, or every vertex as a point.
-        self.counts = {"TRIS": 3 * len(triangles), "POINTS": len(next(iter(attributes.values())))}
-        self.vertex_arrays = {}  # (program, primitive) -> VertexArray, built on first draw
+        # One index buffer per level of detail, all over the same vertex buffers.
+        sets = [triangles, *levels]
+        self.indices = [
+            ctx.buffer(np.ascontiguousarray(t, dtype=np.uint32).tobytes()) for t in sets
+        ]
+        # What one draw covers: every index of a level's triangles, or every vertex as a point.
+        self.index_counts = [3 * len(t) for t in sets]
+        self.point_count = len(next(iter(attributes.values())))
+        self.vertex_arrays = {}  # (program, primitive, level) -> VertexArray, made on first draw
 
-    def vertex_array(self, program, primitive):
-        key = (program, primitive)
+    def vertex_array(self, program, primitive, level=0):
+        key = (program, primitive, level if primitive == "TRIS" else 0)
         if key not in self.vertex_arrays:
             content = [
                 (self.buffers[name], f"{self.components[name]}f", name)
                 for name in self.buffers
                 if name in program
             ]
-            index = self.index if primitive == "TRIS" else None
+            index = self.indices[level] if primitive == "TRIS" else None
             self.vertex_arrays[key] = self.ctx.vertex_array(
                 program, content, index_buffer=index, index_element_size=4
             )
         return self.vertex_arrays[key]
 
+    def count(self, primitive, level=0):
+        return self.index_counts[level] if primitive == "TRIS" else self.point_count
+
     def release(self):
         for vao in self.vertex_arrays.values():
             vao.release()
-        for buffer in (*self.buffers.values(), self.index):
+        for buffer in (*self.buffers.values(), *self.indices):
             buffer.release()
 
 
@@ -181,8 +189,8 @@ class ModernGLBackend(Backend):
         self.check_errors(f"writing a uniform block of {data.nbytes} bytes")
         return block
 
-    def mesh(self, attributes, triangles):
-        mesh = _Mesh(self.ctx, attributes, triangles)
+    def mesh(self, attributes, triangles, levels=()):
+        mesh = _Mesh(self.ctx, attributes, triangles, levels)
         self.check_errors(f"uploading a mesh of {len(triangles)} triangles")
         return mesh
 
@@ -212,6 +220,7 @@ class ModernGLBackend(Backend):
         uniforms,
         depth=True,
         blocks=None,
+        level=0,
     ):
         if instances <= 0:
             return
@@ -229,8 +238,8 @@ class ModernGLBackend(Backend):
         for name, value in uniforms.items():
             program.set_uniform(name, value)
         mode = mgl.TRIANGLES if primitive == "TRIS" else mgl.POINTS
-        mesh.vertex_array(program.gl, primitive).render(
-            mode, vertices=mesh.counts[primitive], instances=instances
+        mesh.vertex_array(program.gl, primitive, level).render(
+            mode, vertices=mesh.count(primitive, level), instances=instances
         )
 
     def read_pixels(self, target):

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core import lod
 from ..core.character import AnimationLibrary, Character
 from ..core.errors import SpecError
 from ..core.plan import FramePlan, FrameStats
@@ -143,6 +144,7 @@ class CrowdRenderer:
         self._key_bounds = None  # (keys, 4) quantisation bounds, an action at a time (key_bounds)
         self._bounded = None  # per action: its keys' bounds are in _key_bounds
         self._rest_bounds = None  # the character's, for the ground
+        self._detail = None  # core.lod.DetailLevels, made on first use (self.detail)
         self.slot_bounds = np.tile(IDENTITY_BOUNDS, (max(self.capacity, 1), 1))
 
     # -- resources, created on first use ------------------------------------------------------
@@ -167,22 +169,45 @@ class CrowdRenderer:
 
         return self._resource("anim", create)
 
+    @property
+    def detail(self):
+        """The character's levels of detail (core/lod.py); one level, its own mesh, without."""
+        if self._detail is None:
+            c = self.character
+            self._detail = c.detail or lod.full_mesh(c.triangles, c.vertex_count)
+        return self._detail
+
+    @property
+    def vertex_order(self) -> np.ndarray:
+        """(V,) the character's vertex at each place of the vertex buffer and of a cache slot:
+        the coarsest level's vertices first (core/lod.py)."""
+        return self.detail.order
+
+    def in_character_order(self, per_vertex: np.ndarray) -> np.ndarray:
+        """Rows of the vertex buffer's (or a cache slot's) order in the character's own order."""
+        out = np.empty_like(per_vertex)
+        out[self.vertex_order] = per_vertex
+        return out
+
     def _mesh(self):
         c = self.character
 
         def create():
+            detail = self.detail
+            order = detail.order
             # Triangles in order of their first vertex: neighbouring triangles share vertices, so
             # drivers that shade vertices in batches (llvmpipe) shade each one fewer times.
-            triangles = c.triangles[np.argsort(c.triangles.min(axis=1), kind="stable")]
+            levels = [t[np.argsort(t.min(axis=1), kind="stable")] for t in detail.drawn_triangles()]
             return self.backend.mesh(
                 {
-                    "a_position": c.positions,
-                    "a_normal": c.normals,
-                    "a_bones": c.bone_indices.astype(np.float32),
-                    "a_weights": c.bone_weights,
-                    "a_dual_quaternion": _dual_quaternion_flags(c),
+                    "a_position": c.positions[order],
+                    "a_normal": c.normals[order],
+                    "a_bones": c.bone_indices[order].astype(np.float32),
+                    "a_weights": c.bone_weights[order],
+                    "a_dual_quaternion": _dual_quaternion_flags(c)[order],
                 },
-                triangles,
+                levels[0],
+                levels[1:],
             )
 
         return self._resource("mesh", create)
@@ -376,9 +401,10 @@ class CrowdRenderer:
             self._baked_all = True
         return self._cache("baked", layout)[0]
 
-    def _instance_records(self, plan, crowd, mode, colour_mode, visible):
-        """The records of this mode's blended instances and of the rest (skinned or static),
-        of the `visible` agents only (None: every agent)."""
+    def _instance_records(self, plan, crowd, mode, colour_mode, visible, levels):
+        """[(state, level, records)]: the records of this mode's blended instances and of the
+        rest (skinned or static), of the `visible` agents only (None: every agent), one group per
+        level of detail drawn (`levels`: each agent's; None: the full mesh)."""
         table = self.library.table
         if mode == "cache":
             blended = plan.blended
@@ -390,15 +416,19 @@ class CrowdRenderer:
             slots, bounds = (key0, key0 + 1), self.key_bounds(np.arange(table.key_count))
         else:
             slots, bounds = (plan.slot0, plan.slot1), self.slot_bounds
-        parts = []
-        for order, state, blend in (
-            (np.flatnonzero(blended & drawn), BLENDED, True),
-            (np.flatnonzero(~blended & drawn), REST if mode == "static" else SKINNED, False),
+        count = self.detail.count if levels is not None else 1
+        groups = []
+        for state, blend, chosen in (
+            (BLENDED, True, blended & drawn),
+            (REST if mode == "static" else SKINNED, False, ~blended & drawn),
         ):
-            tints, action = self._tints[order], plan.action[order]
-            colour = instances.rgb8(instances.colours(colour_mode, tints, action, state))
-            parts.append(
-                instances.records(
+            for level in range(count):  # a loop over levels, each vectorised over its agents
+                order = np.flatnonzero(chosen if count == 1 else chosen & (levels == level))
+                if not len(order):
+                    continue
+                tints, action = self._tints[order], plan.action[order]
+                colour = instances.rgb8(instances.colours(colour_mode, tints, action, state, level))
+                records = instances.records(
                     self._placements,
                     order,
                     plan.action,
@@ -408,8 +438,8 @@ class CrowdRenderer:
                     slots if blend else None,
                     bounds if blend else None,
                 )
-            )
-        return parts
+                groups.append((state, level, records))
+        return groups
 
     def draw(
         self,
@@ -422,10 +452,12 @@ class CrowdRenderer:
         timed: bool = False,
         clear: bool = True,
         visible: np.ndarray | None = None,
+        levels: np.ndarray | None = None,
     ) -> DrawTiming:
         """Execute one frame's plan into `target` (None: the renderer's own last target).
         clear=False draws over what the target holds (a viewport's own framebuffer). `visible`:
-        (N,) bool, the agents to draw (core/visibility.py culls them); None: every agent."""
+        (N,) bool, the agents to draw (core/visibility.py culls them); None: every agent.
+        `levels`: (N,) the level of detail each agent draws (core/lod.py); None: the full mesh."""
         if mode not in MODES:
             raise SpecError(f"mode: unknown '{mode}', choose one of {', '.join(MODES)}")
         if colour_mode not in COLOUR_MODES:
@@ -436,6 +468,8 @@ class CrowdRenderer:
             raise SpecError(f"plan: {len(plan.action)} agents, the crowd has {len(crowd)}")
         if visible is not None and len(visible) != len(crowd):
             raise SpecError(f"visible: {len(visible)} agents, the crowd has {len(crowd)}")
+        if levels is not None and len(levels) != len(crowd):
+            raise SpecError(f"levels: {len(levels)} agents, the crowd has {len(crowd)}")
         if mode == "cache" and len(plan.bake_slots) and int(plan.bake_slots.max()) >= self.capacity:
             raise SpecError(
                 f"plan: slot {int(plan.bake_slots.max())} is outside the renderer's "
@@ -467,15 +501,18 @@ class CrowdRenderer:
         # of the same frame (another viewport) uploads nothing.
         # The key holds the plan and the placements themselves: the id of a freed plan can come
         # back with the next one.
-        records_key = (plan, crowd.transforms, len(crowd), mode, colour_mode, visible)
+        records_key = (plan, crowd.transforms, len(crowd), mode, colour_mode, visible, levels)
         if not _same(records_key, self._records_key):
-            # Blended and skinned instances start blocks of their own: every draw reads its
-            # records from index 0 of its block.
-            blend, rest = self._instance_records(plan, crowd, mode, colour_mode, visible)
+            # Each group (blended or not, at one level) starts a block of its own: every draw
+            # reads its records from index 0 of its block.
+            groups = self._instance_records(plan, crowd, mode, colour_mode, visible, levels)
+            records = [_whole_blocks(records) for _, _, records in groups]
             self._instance_blocks = self._upload_blocks(
-                "instances", np.concatenate([_whole_blocks(blend), rest]), INSTANCE.per_block
+                "instances",
+                np.concatenate(records) if records else np.zeros(0, INSTANCE.dtype),
+                INSTANCE.per_block,
             )
-            self._counts = (len(blend), len(rest))
+            self._groups = [(state, level, len(records)) for state, level, records in groups]
             self._records_key = records_key
         if bake:
             self._bake(bake_blocks, len(plan.bake_keys))
@@ -506,18 +543,18 @@ class CrowdRenderer:
                     "u_ground_extent": self._ground_extent,
                 },
             )
-        n_blend, n_rest = self._counts
-        first_rest = -(-n_blend // INSTANCE.per_block)  # the block where the rest begin
-        if mode == "static":
-            draws = [("static", {}, first_rest, n_rest)]
-        else:
-            blend = f"blend_{self.cache_format.name}"
+        if mode != "static":
             width = self._baked_layout().width if mode == "baked" else self.cache_layout.width
             uniforms = dict(uniforms, u_cache_width=width)
-            draws = [(blend, {"u_cache": cache}, 0, n_blend)]
-            skin = skinning_program("skin", self.character.uses_dual_quaternions)
-            draws.append((skin, {"u_anim": self._anim()}, first_rest, n_rest))
-        for name, textures, first_block, count in draws:
+        first_block = 0
+        for state, level, count in self._groups:
+            if state == BLENDED:
+                name, textures = f"blend_{self.cache_format.name}", {"u_cache": cache}
+            elif state == SKINNED:
+                name = skinning_program("skin", self.character.uses_dual_quaternions)
+                textures = {"u_anim": self._anim()}
+            else:
+                name, textures = "static", {}
             for i in range(-(-count // INSTANCE.per_block)):
                 self._issue(
                     self._program(name),
@@ -528,7 +565,9 @@ class CrowdRenderer:
                     textures,
                     uniforms,
                     blocks={"u_instances": self._instance_blocks[first_block + i]},
+                    level=level,
                 )
+            first_block += -(-count // INSTANCE.per_block)
         cpu_ms = (time.perf_counter() - start) * 1e3
         prepare_ms = (time.thread_time() - start_cpu - self._issue_cpu_s) * 1e3
         # Never ignored, and outside the timings: a failed upload or draw leaves a GL error flag.
@@ -539,12 +578,30 @@ class CrowdRenderer:
             gpu_ms = backend.gpu_timer_end()
         return DrawTiming(cpu_ms, self._issue_s * 1e3, prepare_ms, gpu_ms)
 
-    def render(self, plan, crowd, camera, size, mode="cache", colour_mode="plain", visible=None):
+    def render(
+        self,
+        plan,
+        crowd,
+        camera,
+        size,
+        mode="cache",
+        colour_mode="plain",
+        visible=None,
+        levels=None,
+    ):
         """Draw into the renderer's own (width, height) target and read the picture back:
         ((height, width, 4) uint8 RGBA, DrawTiming)."""
         target = self.target(*size)
         timing = self.draw(
-            plan, crowd, camera, mode, colour_mode, target, timed=True, visible=visible
+            plan,
+            crowd,
+            camera,
+            mode,
+            colour_mode,
+            target,
+            timed=True,
+            visible=visible,
+            levels=levels,
         )
         return self.backend.read_pixels(target), timing
 

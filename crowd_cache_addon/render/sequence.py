@@ -25,12 +25,13 @@ import time
 
 import numpy as np
 
-from ..core import files, limits, locomotion
+from ..core import files, limits, locomotion, lod
 from ..core.crowd import scatter
 from ..core.errors import SpecError
+from ..core.lod import PIXEL_ERROR
 from ..core.planner import PLANNERS, Planner, plan_timeline
 from ..core.policies import POLICIES
-from ..core.visibility import Visibility
+from ..core.visibility import Visibility, level_stats, needed_levels
 from . import BACKENDS
 from .cache_layout import DEFAULT_FORMAT
 from .camera import VIEWS, frame_crowd
@@ -210,11 +211,14 @@ def render_sequence(
     prefetch=False,
     cache_format=DEFAULT_FORMAT,
     cull=True,
+    detail=True,
+    pixel_error=PIXEL_ERROR,
 ) -> dict:
     """Render frames START..END inclusive into out/frame_NNNN.png and write the stats JSON
     (options as api.render_frames checked them). crowd_at(frame) gives each frame's crowd
     (default: the command line's walkers_for). cull: leave out the agents the camera does not
-    see (core/visibility.py), from the plan and from the draw."""
+    see (core/visibility.py), from the plan and from the draw. detail: each agent draws the
+    coarsest level of detail whose error stays within `pixel_error` pixels (core/lod.py)."""
     # Refuses impossible caches before anything is written.
     renderer = CrowdRenderer(
         backend, character, library, cache_size, ground=True, cache_format=cache_format
@@ -231,10 +235,34 @@ def render_sequence(
             character.vertex_count, library.table.key_count, backend.max_texture_size, cache_format
         )
     files.make_folder(out, "--out")
-    seeing = Visibility(character, library) if cull else None
+    seeing = Visibility(character, library)
+    clip = camera.view_projection
+    levels_drawn = renderer.detail  # the levels each agent may draw from
+    history = lod.DetailHistory()
 
     def visible_of(crowd):
-        return None if seeing is None else seeing.visible(crowd, camera.view_projection)
+        return seeing.visible(crowd, clip) if cull else None
+
+    def levels_of(frame, crowd, visible):
+        """The frame's level per agent, the finest needed over the window of frames before it:
+        a chunk of a shot computes the ones before its start, so a frame depends on its number
+        only."""
+        if not detail or levels_drawn.count == 1:
+            return None
+        for earlier in history.missing(frame):
+            crowd_then = crowd_at(earlier)
+            need = needed_levels(
+                seeing,
+                levels_drawn,
+                crowd_then,
+                clip,
+                resolution,
+                visible_of(crowd_then),
+                pixel_error,
+            )
+            history.add(earlier, need)
+        need = needed_levels(seeing, levels_drawn, crowd, clip, resolution, visible, pixel_error)
+        return history.levels(frame, need)
 
     records = []
     try:
@@ -252,14 +280,18 @@ def render_sequence(
             visible_of,
         )
         for i, (frame, crowd, visible, plan, plan_ms) in enumerate(plans):
+            start = time.thread_time()
+            levels = levels_of(frame, crowd, visible)
+            plan_ms += (time.thread_time() - start) * 1e3  # choosing levels is planning too
             image, timing = renderer.render(
-                plan, crowd, camera, resolution, mode, colour, visible=visible
+                plan, crowd, camera, resolution, mode, colour, visible=visible, levels=levels
             )
             write_png(os.path.join(out, frame_name(frame)), image[..., :3])
             records.append(
                 {
                     "frame": frame,
                     **plan.stats.as_dict(),
+                    **level_stats(levels, visible, len(crowd), levels_drawn.count),
                     "hits": plan.stats.hits,
                     "misses": plan.stats.misses,
                     "plan_ms": plan_ms,
@@ -298,6 +330,12 @@ def render_sequence(
         "planner": planner,
         "prefetch": bool(prefetch),
         "cull": bool(cull),
+        "detail": {
+            "on": bool(detail),
+            "pixel_error": float(pixel_error),
+            "triangles": renderer.detail.triangle_counts,
+            "errors": [float(e) for e in renderer.detail.errors],
+        },
         "resolution": [width, height],
         "backend": backend.name,
         "cache": {

@@ -18,7 +18,9 @@ import time
 
 import numpy as np
 
+from ..core.lod import PIXEL_ERROR, DetailHistory
 from ..core.planner import Planner
+from ..core.visibility import Visibility, level_stats, needed_levels
 from .cache_layout import DEFAULT_FORMAT
 from .camera import frame_crowd
 from .renderer import MODES, CrowdRenderer, reference_plan
@@ -94,7 +96,13 @@ class Run:
         cache_format=DEFAULT_FORMAT,
         fps=FPS,
         lookahead=LOOKAHEAD,
+        cull=False,
+        detail=False,
+        pixel_error=PIXEL_ERROR,
     ):
+        """cull: plan and draw only the agents the camera sees; detail: each agent at its level
+        of detail within `pixel_error` pixels (docs/rendering.md, "Culling", "Levels of
+        detail"); both off, every agent at its full mesh."""
         self.backend, self.library, self.crowd, self.camera = (
             Clocked(backend),
             library,
@@ -120,6 +128,27 @@ class Run:
         )
         self.frame = 0
         self.samples: list[dict] = []
+        self.size, self.cull, self.detail, self.pixel_error = size, cull, detail, pixel_error
+        self.seeing = Visibility(character, library) if cull or detail else None
+        self.history = DetailHistory()
+
+    def view(self):
+        """(visible, levels) of this frame's crowd: None where culling or detail is off."""
+        clip = self.camera.view_projection
+        visible = self.seeing.visible(self.crowd, clip) if self.cull else None
+        levels = None
+        if self.detail and self.renderer.detail.count > 1:
+            need = needed_levels(
+                self.seeing,
+                self.renderer.detail,
+                self.crowd,
+                clip,
+                self.size,
+                visible,
+                self.pixel_error,
+            )
+            levels = self.history.levels(self.frame, need)
+        return visible, levels
 
     def states(self, frame):
         return self.crowd.states_at(self.library.table, frame / self.fps)
@@ -131,16 +160,19 @@ class Run:
             time.process_time(),
         )
         states = self.states(self.frame)
+        visible, levels = self.view()
         if self.planner is None:
-            plan = reference_plan(self.library, states, self.mode)
+            plan = reference_plan(self.library, states, self.mode, visible)
         elif self.planner.needs_future:
             future = [self.states(self.frame + i) for i in range(1, self.lookahead + 1)]
-            plan = self.planner.plan(states, future)
+            plan = self.planner.plan(states, future, visible=visible)
         else:
-            plan = self.planner.plan(states)
+            plan = self.planner.plan(states, visible=visible)
         plan_ms = (time.perf_counter() - start) * 1e3
         self.backend.seconds = self.backend.cpu_seconds = 0.0
-        timing = self.renderer.draw(plan, self.crowd, self.camera, self.mode)
+        timing = self.renderer.draw(
+            plan, self.crowd, self.camera, self.mode, visible=visible, levels=levels
+        )
         driver_ms = self.backend.seconds * 1e3
         own_cpu_ms = (time.thread_time() - start_cpu - self.backend.cpu_seconds) * 1e3
         self.backend.finish()
@@ -162,6 +194,10 @@ class Run:
                     "cache_updates": s.cache_updates,
                     "skinned": s.skinned,
                     "blended": s.blended,
+                    "visible": s.visible,
+                    "levels": level_stats(
+                        levels, visible, len(self.crowd), self.renderer.detail.count
+                    )["levels"],
                 }
             )
 
@@ -178,13 +214,35 @@ class Run:
         }
         for name in ("plan_ms", "draw_cpu_ms", "cpu_ms", "own_cpu_ms", "driver_ms"):
             out[name] = median(s[name] for s in self.samples)
-        for name in ("skin_ops", "cache_updates", "skinned", "blended"):
+        for name in ("skin_ops", "cache_updates", "skinned", "blended", "visible"):
             out[name] = float(np.mean([s[name] for s in self.samples])) if self.samples else None
+        if self.samples:
+            out["levels"] = np.mean([s["levels"] for s in self.samples], axis=0).tolist()
+        out.update(cull=self.cull, detail=self.detail, pixel_error=self.pixel_error)
         layout = self.renderer.cache_layout
         out.update(cache_format=layout.format.name, cache_mib=layout.nbytes / 2**20)
         if self.mode == "cache":
             out.update(capacity=self.capacity, policy=self.policy, planner=self.planner_name)
         return out
+
+    def picture(self, frame: int) -> np.ndarray:
+        """(height, width, 3) uint8: frame `frame` as this run draws it, after the frames before
+        it in its window of levels (the cache as the run left it: pictures do not depend on it)."""
+        for earlier in range(frame - self.history.window + 1, frame):
+            self.frame = earlier
+            self.view()
+        self.frame = frame
+        visible, levels = self.view()
+        states = self.states(frame)
+        if self.planner is None:
+            plan = reference_plan(self.library, states, self.mode, visible)
+        else:
+            future = [self.states(frame + i) for i in range(1, self.lookahead + 1)]
+            plan = self.planner.plan(states, future if self.planner.needs_future else None, visible)
+        image, _ = self.renderer.render(
+            plan, self.crowd, self.camera, self.size, self.mode, visible=visible, levels=levels
+        )
+        return image[..., :3]
 
     def free(self):
         self.renderer.free()

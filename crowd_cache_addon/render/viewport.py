@@ -49,6 +49,17 @@ def new_renderer(character, library, capacity: int):
     return CrowdRenderer(blender_backend(), character, library, capacity)
 
 
+def drawing_size() -> tuple[int, int] | None:
+    """(width, height) of the bound framebuffer's viewport, what a draw covers; None without a
+    GPU."""
+    try:
+        import gpu
+    except ImportError:
+        return None
+    _x, _y, width, height = gpu.state.viewport_get()
+    return int(width), int(height)
+
+
 def region_camera(region_data) -> Camera:
     """The view and projection of a 3D viewport region (bpy.types.RegionView3D)."""
     return Camera(
@@ -65,12 +76,13 @@ def draw_plan(
     colour_mode: str = "plain",
     camera: Camera | None = None,
     visible=None,
+    levels=None,
 ) -> str | None:
     """Draw a crowd's planned frame into the bound framebuffer; None when drawn, else why not.
 
     camera: None takes the current region's matrices (bpy.context.region_data), as in a draw
     handler; offscreen callers (tests, documentation pictures) pass their own. visible: the
-    agents to draw (core/visibility.py; None: all).
+    agents to draw (core/visibility.py; None: all); levels: each one's level of detail.
     """
     try:
         import gpu
@@ -97,6 +109,7 @@ def draw_plan(
             target=CURRENT_FRAMEBUFFER,
             clear=False,
             visible=visible,
+            levels=levels,
         )
         return None
     except Exception as error:

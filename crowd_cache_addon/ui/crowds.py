@@ -22,7 +22,8 @@ from . import convert, props, sources, state
 from .sources import action_weights
 from .validate import crowd_problem
 
-VIEWPORT_COLOURS = {"ACTION": "action", "CACHE": "state", "PLAIN": "plain"}  # ui enum -> renderer
+# ui enum -> renderer
+VIEWPORT_COLOURS = {"ACTION": "action", "CACHE": "state", "PLAIN": "plain", "LOD": "lod"}
 
 
 def add_crowd(scene, character=None, name: str = "Crowd"):
@@ -104,9 +105,16 @@ def new_viewport_renderer(crowd_settings, rt):
     return viewport.new_renderer(rt.character, rt.library, int(crowd_settings.cache_size))
 
 
-def render_plan(crowd_settings, rt, plan, crowd, camera=None, visible=None):
+def drawing_size() -> tuple[int, int] | None:
+    """(width, height) of what is being drawn into now (the bound framebuffer's viewport)."""
+    from ..render import viewport
+
+    return viewport.drawing_size()
+
+
+def render_plan(crowd_settings, rt, plan, crowd, camera=None, visible=None, levels=None):
     """Draw one planned frame into the bound framebuffer (camera None: the current 3D view's);
-    `visible`: the agents to draw (None: all)."""
+    `visible`: the agents to draw (None: all); `levels`: each one's level of detail."""
     from ..render import viewport
 
     reason = viewport.draw_plan(
@@ -117,6 +125,7 @@ def render_plan(crowd_settings, rt, plan, crowd, camera=None, visible=None):
         colour_mode=VIEWPORT_COLOURS[crowd_settings.colour_mode],
         camera=camera,
         visible=visible,
+        levels=levels,
     )
     if reason:
         raise CrowdCacheError(reason)

@@ -17,9 +17,9 @@ import time
 import bpy
 import numpy as np
 
-from ..core import forecast
+from ..core import forecast, lod
 from ..core.errors import CrowdCacheError
-from ..core.visibility import Visibility, culling_stats
+from ..core.visibility import Visibility, culling_stats, level_stats, needed_levels
 from . import crowds, handlers, sources, state
 from .validate import crowd_problem
 
@@ -71,11 +71,31 @@ def visible_agents(crowd_settings, rt, crowd, clip):
         return None
     view = clip.tobytes()
     if rt.visible is None or rt.visible_key[0] is not crowd or rt.visible_key[1] != view:
-        if rt.visibility is None or rt.visibility.character is not rt.character:
-            rt.visibility = Visibility(rt.character, rt.library)
-        rt.visible = rt.visibility.visible(crowd, clip)
+        rt.visible = seeing(rt).visible(crowd, clip)
         rt.visible_key = (crowd, view)  # the crowd itself: its id could be a freed one's
     return rt.visible
+
+
+def seeing(rt) -> Visibility:
+    """The crowd's Visibility (its action boxes), made again for a new character."""
+    if rt.visibility is None or rt.visibility.character is not rt.character:
+        rt.visibility = Visibility(rt.character, rt.library)
+        rt.detail_history = lod.DetailHistory()
+    return rt.visibility
+
+
+def detail_levels(crowd_settings, rt, crowd, clip, size, visible, frame):
+    """(N,) the level of detail each agent draws in a view of clip matrix `clip` drawing `size`
+    pixels (core/lod.py), the finest it needed over the last frames drawn; None (every agent at
+    its full mesh) when detail is off, there is no view, or the character has one level."""
+    detail = rt.character.detail if rt.character is not None else None
+    if clip is None or size is None or not crowd_settings.lod or detail is None:
+        return None
+    if detail.count == 1:
+        return None
+    view = seeing(rt)
+    need = needed_levels(view, detail, crowd, clip, size, visible, float(crowd_settings.lod_error))
+    return rt.detail_history.levels(frame, need)
 
 
 def plan_frame(context, scene, crowd_settings, rt, planner, clip=None):
@@ -106,6 +126,11 @@ def plan_frame(context, scene, crowd_settings, rt, planner, clip=None):
         context
     )  # new statistics: the Crowd tab shows them (once per frame, not per redraw)
     return rt.plan, crowd
+
+
+def _level_count(rt) -> int:
+    detail = rt.character.detail if rt.character is not None else None
+    return 1 if detail is None else detail.count
 
 
 def _tag_sidebar(context):
@@ -145,9 +170,13 @@ def plan_and_draw(context, scene, crowd_settings, rt, camera=None) -> bool:
     # This view's own mask: another viewport of the same frame sees other agents, drawn from the
     # frame's one plan (blended where their keys are cached, else skinned).
     visible = visible_agents(crowd_settings, rt, crowd, clip)
+    levels = None
     if drawn:
+        size = crowds.drawing_size()
+        frame = scene.frame_current + scene.frame_subframe
+        levels = detail_levels(crowd_settings, rt, crowd, clip, size, visible, frame)
         try:
-            crowds.render_plan(crowd_settings, rt, plan, crowd, camera, visible)
+            crowds.render_plan(crowd_settings, rt, plan, crowd, camera, visible, levels)
         except Exception:
             # The bakes may not have happened: drop the GPU cache (and with it, on the next draw,
             # the planner's state) rather than blend keys that were never baked.
@@ -157,6 +186,7 @@ def plan_and_draw(context, scene, crowd_settings, rt, camera=None) -> bool:
     rt.stats = dict(
         plan.stats.as_dict(),
         **culling_stats(visible, len(crowd)),
+        **level_stats(levels, visible, len(crowd), _level_count(rt)),
         agents=len(crowd),
         drawn=drawn,
         ms=(time.perf_counter() - start) * 1000.0,

@@ -192,6 +192,9 @@ class CROWD_CACHE_PT_cache(_CrowdSubPanel, bpy.types.Panel):
         layout.prop(crowd_settings, "planner")
         layout.prop(crowd_settings, "prefetch")
         layout.prop(crowd_settings, "cull")
+        row = layout.row()
+        row.prop(crowd_settings, "lod")
+        row.prop(crowd_settings, "lod_error")
         layout.prop(crowd_settings, "colour_mode")
 
 
@@ -208,6 +211,10 @@ class CROWD_CACHE_PT_stats(_CrowdSubPanel, bpy.types.Panel):
             ("Agents", stats.get("agents", placeholder)),
             ("Visible", stats.get("visible", placeholder)),
             ("Culled", stats.get("culled", placeholder)),
+            (
+                "Per level",
+                " / ".join(map(str, stats["levels"])) if "levels" in stats else placeholder,
+            ),
             ("Blended", stats.get("blended", placeholder)),
             ("Skinned", stats.get("skinned", placeholder)),
             ("Bakes", stats.get("cache_updates", placeholder)),

@@ -49,6 +49,7 @@ COLOUR_MODES = [
     ("ACTION", "By action", "One colour per action"),
     ("CACHE", "By cache state", "Blended agents in one colour, skinned agents in another"),
     ("PLAIN", "Plain", "One neutral colour"),
+    ("LOD", "By LOD", "Full detail white, then blue, yellow and red for each coarser level"),
 ]
 SOURCES = [
     ("SCATTER", "Scatter", "Agents on a jittered grid, with random actions, offsets and speeds"),
@@ -206,6 +207,21 @@ class CrowdCacheCrowd(bpy.types.PropertyGroup):
         default=True,
         description="Plan and draw only the agents the view sees (their bounds over all their "
         "actions against the view's frustum); the picture does not change",
+    )
+    lod: BoolProperty(
+        name="Levels of Detail",
+        default=True,
+        description="Each agent draws the coarsest level of detail whose error stays within "
+        "LOD Error pixels of the view (levels made at extraction)",
+    )
+    lod_error: FloatProperty(
+        name="LOD Error",
+        default=1.0,
+        min=0.1,
+        max=16.0,
+        subtype="PIXEL",
+        description="Quality of the levels of detail: how many pixels of the view a level's "
+        "surface may be away from the full mesh's (lower: finer levels, slower)",
     )
     colour_mode: EnumProperty(name="Colour", items=COLOUR_MODES, default="ACTION")
 

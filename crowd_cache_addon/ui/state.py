@@ -37,6 +37,7 @@ class CrowdRuntime:
     visibility: Any = None  # core.visibility.Visibility of the character (its action boxes)
     visible_key: tuple = ()  # (crowd, clip matrix bytes) the mask `visible` is for
     visible: Any = None  # (N,) bool: the agents the last view drawn sees; None: all of them
+    detail_history: Any = None  # core.lod.DetailHistory: the levels agents needed, hysteresis
 
     def free_gpu(self):
         renderer, self.renderer = self.renderer, None

@@ -380,6 +380,40 @@ def test_the_viewport_culls_what_its_view_does_not_see(demo_crowd):
     assert state.counters["callback_errors"] == 0
 
 
+def test_the_viewport_draws_levels_of_detail_and_counts_them(demo_crowd):
+    """Levels of detail in the viewport, made at extraction: far agents of a small view draw
+    coarser levels, counted per level in the statistics; off, every agent draws its full mesh;
+    Colour By LOD draws."""
+    import gpu
+
+    from crowd_cache_addon.render import viewport
+    from crowd_cache_addon.render.camera import frame_crowd
+
+    scene, crowd_settings = demo_crowd
+    crowd_settings.agent_count, crowd_settings.cache_size = 200, 16
+    scene.frame_set(4)
+    viewport.blender_backend()
+    assert draw_handler.draw_crowds(bpy.context) == 1
+    rt = state.runtime(scene, crowd_settings)
+    assert rt.character.detail is not None and rt.character.detail.count == 4
+    camera = frame_crowd(rt.scatter_crowd.transforms, rt.character.bounds(), 1.0, "above")
+    stats = {}
+    offscreen = gpu.types.GPUOffScreen(64, 64)
+    try:
+        with offscreen.bind():
+            for lod_on, colour in ((True, "LOD"), (False, "PLAIN")):
+                crowd_settings.lod, crowd_settings.colour_mode = lod_on, colour
+                assert draw_handler.draw_crowds(bpy.context, camera) == 1, rt.error
+                stats[lod_on] = dict(rt.stats)
+    finally:
+        offscreen.free()
+    on, off = stats[True]["levels"], stats[False]["levels"]
+    assert sum(on) == sum(off) == stats[True]["visible"] == 200
+    assert on[0] < 200 and sum(on[1:]) > 0  # 200 agents in 64 pixels: coarser levels
+    assert off == [200, 0, 0, 0]
+    assert state.counters["callback_errors"] == 0
+
+
 def test_moving_a_point_replans_the_same_frame(empty_file):
     scene = empty_file
     crowd_settings = crowds.add_crowd(scene, build_demo(scene, name="Hero"), "points")

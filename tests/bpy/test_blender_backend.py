@@ -114,7 +114,9 @@ if __name__ != "__main__":
         layout, bounds = renderer.cache_layout, renderer.slot_bounds.copy()
         renderer.free()
         return [  # a loop over keys, not vertices
-            decode_entries(layout.slot_entries(texels, slot), bounds[slot])
+            decode_entries(
+                renderer.in_character_order(layout.slot_entries(texels, slot)), bounds[slot]
+            )
             for slot in plan.bake_slots
         ]
 

@@ -177,7 +177,7 @@ def test_a_slot_over_several_texture_rows_bakes_exactly(path, monkeypatch, limit
     renderer.free()
     tolerance = 1e-4 if cache_format == "compact" else 1e-5
     for key, slot in zip(plan.bake_keys, plan.bake_slots):
-        entries = renderer.cache_layout.slot_entries(texels, slot)
+        entries = renderer.in_character_order(renderer.cache_layout.slot_entries(texels, slot))
         positions, _ = decode_entries(entries, bounds[slot])
         expected, _ = skin_keyframe(
             character, library, table.key_action[key], table.key_keyframe[key]

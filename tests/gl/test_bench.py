@@ -20,6 +20,7 @@ SECTIONS = {
     "scalability",
     "locomotion",
     "blender_modes",
+    "lod",
 }
 
 
@@ -58,6 +59,12 @@ def test_tiny_bench_writes_results(tmp_path):
     paper = sections["memory"]["paper_case"]["mib_by_format"]
     assert paper == {"compact": 128 * 2100 * 8 / 2**20, "full": 128 * 2100 * 16 / 2**20}
     assert all(r["deforms"] for r in sections["blender_way"]["agents"].values())
+    detail = sections["lod"]
+    for runs in detail["cameras"].values():
+        assert set(runs) == {"full", "culled", "lod 1 px"}
+        assert runs["culled"]["differing_8"] == 0.0  # culling never changes the picture
+        assert runs["full"]["visible"] == detail["agents"]
+    assert detail["cpu"]["agents"] == 1000 and detail["cpu"]["total_ms"] > 0
     for config in sections["scalability"]["configurations"].values():
         assert set(config["runs"]) == {"skin", "cache 8", "cache 16"}
     assert sections["planner"]["agents"]["100"]["paper"]["plan_ms_median"] > 0

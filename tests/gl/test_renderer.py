@@ -81,7 +81,7 @@ def check_cache_against_reference(backend, character, library, cache_format=DEFA
     texels = renderer.cache_texels()
     worst_position = worst_normal = 0.0
     for key, slot in zip(plan.bake_keys, plan.bake_slots):  # a loop over keys, not vertices
-        entries = renderer.cache_layout.slot_entries(texels, slot)
+        entries = renderer.in_character_order(renderer.cache_layout.slot_entries(texels, slot))
         bounds = renderer.slot_bounds[slot]
         positions, normals = decode_entries(entries, bounds)
         ref_p, ref_n = skin_keyframe(
@@ -389,4 +389,112 @@ def test_culling_leaves_the_picture_as_it_was(backend, synthetic):
         culled, _ = renderer.render(plan, crowd, camera, SIZE, "cache", visible=visible)
         assert differing_fraction(every, culled) <= 0.001
         assert plan.stats.visible == int(visible.sum())
+    renderer.free()
+
+
+@pytest.fixture(scope="module")
+def detailed(synthetic):
+    """The synthetic character with levels of detail, as extraction makes them."""
+    import dataclasses
+
+    from crowd_cache_addon import simplify
+    from crowd_cache_addon.core import lod
+    from crowd_cache_addon.core.skinning import keyframe_poses
+
+    character, library = synthetic
+    poses = keyframe_poses(character, library)
+    detail = lod.make_levels(character.positions, character.triangles, simplify.simplify, poses)
+    assert detail.count >= 2 and (detail.order != np.arange(character.vertex_count)).any()
+    return dataclasses.replace(character, detail=detail), library
+
+
+@pytest.mark.parametrize("cache_format", sorted(FORMATS))
+def test_the_cache_holds_every_vertex_in_the_levels_order(backend, detailed, cache_format):
+    """The vertex buffer, and so every cache slot, is in the levels' order (coarsest level's
+    vertices first): bakes and blends agree with the reference skinning in that order."""
+    check_cache_against_reference(backend, *detailed, cache_format)
+
+
+def _silhouette(picture):
+    """Where agents are: pixels other than the background (no ground is drawn here)."""
+    return (picture[..., :3] != picture[0, 0, :3]).any(axis=2)
+
+
+def _near_edges(mask, reach):
+    """Pixels within `reach` pixels (chessboard distance) of the mask's edge."""
+    edge = np.zeros_like(mask)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            edge |= mask != np.roll(np.roll(mask, dy, axis=0), dx, axis=1)
+    band = edge.copy()
+    for _ in range(reach):
+        grown = band.copy()
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                grown |= np.roll(np.roll(band, dy, axis=0), dx, axis=1)
+        band = grown
+    return band
+
+
+def test_levels_of_detail_keep_silhouettes_within_their_bound(backend, synthetic, detailed):
+    """At level 0 the reordered mesh draws the plain one's picture; levels chosen within one
+    pixel of error move the crowd's silhouette by at most that pixel (and the pixel whose centre
+    it crosses); the coarsest level close up moves it by many pixels.
+    Shading changes inside the silhouette are measured by the bench (docs/benchmarks.md)."""
+    from crowd_cache_addon.core.visibility import Visibility, needed_levels
+
+    character, library = detailed
+    table = library.table
+    crowd = scatter(table, 100, seed=5, spacing=0.8)
+    camera = frame_crowd(crowd.transforms, character.bounds(), SIZE[0] / SIZE[1], "above")
+    plain = CrowdRenderer(backend, synthetic[0], library, 5)
+    renderer = CrowdRenderer(backend, character, library, 5)
+    states = crowd.states_at(table, 0.3)
+    zero = np.zeros(len(crowd), np.int8)
+    for mode in ("skin", "cache"):
+        plan = (
+            Planner(table, 5).plan(states)
+            if mode == "cache"
+            else reference_plan(library, states, mode)
+        )
+        before, _ = plain.render(plan, crowd, camera, SIZE, mode)
+        after, _ = renderer.render(plan, crowd, camera, SIZE, mode, levels=zero)
+        assert differing_fraction(before, after) <= 0.001
+    skin = reference_plan(library, states, "skin")
+    for view, agents in (("above", len(crowd)), ("eye", 9)):
+        shown = frame_crowd(crowd.transforms[:agents], character.bounds(), 4 / 3, view)
+        full, _ = renderer.render(skin, crowd, shown, SIZE, "skin")
+        need = needed_levels(
+            Visibility(character, library),
+            renderer.detail,
+            crowd,
+            shown.view_projection,
+            SIZE,
+            None,
+        )
+        chosen, _ = renderer.render(skin, crowd, shown, SIZE, "skin", levels=need)
+        moved = _silhouette(chosen) ^ _silhouette(full)
+        assert not (moved & ~_near_edges(_silhouette(full), 2)).any(), view
+        if view == "above":
+            assert need.max() >= 1  # far enough for coarser levels
+    one = scatter(table, 1, seed=2)  # one agent filling the picture, at its coarsest level
+    close = frame_crowd(one.transforms, character.bounds(), SIZE[0] / SIZE[1], "above")
+    one_plan = reference_plan(library, one.states_at(table, 0.3), "skin")
+    near_full, _ = renderer.render(one_plan, one, close, SIZE, "skin")
+    coarse = np.full(1, renderer.detail.count - 1, np.int8)
+    near_coarse, _ = renderer.render(one_plan, one, close, SIZE, "skin", levels=coarse)
+    assert (_silhouette(near_coarse) ^ _silhouette(near_full)).mean() > 0.003
+    coarsest = np.full(len(crowd), renderer.detail.count - 1, np.int8)
+    # Colour By LOD: each level its own colour.
+    by_lod, _ = renderer.render(skin, crowd, camera, SIZE, "skin", "lod", levels=coarsest)
+    by_lod_full, _ = renderer.render(skin, crowd, camera, SIZE, "skin", "lod", levels=zero)
+    agents = _silhouette(by_lod_full)
+    assert (
+        np.abs(
+            by_lod[agents][:, :3].astype(int).mean(axis=0)
+            - by_lod_full[agents][:, :3].astype(int).mean(axis=0)
+        ).max()
+        > 30
+    )
+    plain.free()
     renderer.free()

@@ -8,7 +8,8 @@ picture). Per camera, every agent at its full mesh ('full') and culled with each
 level of detail for each pixel error bound, taking turns frame by frame (render/timing.py); then
 one frame of each drawn again and compared with 'full' pixel by pixel (the share of pixels whose
 largest channel differs by more than 8/255, and by more than 2/255), the pictures kept for the
-docs (`keep`: a folder for them, else none).
+docs (`keep`: a folder for them, else none; `lod_<camera>.png` puts 'full', the largest bound's
+and the pixels that differ side by side).
 """
 
 from __future__ import annotations
@@ -49,6 +50,16 @@ def _camera(name, crowd, character, size):
 def differing(a: np.ndarray, b: np.ndarray, threshold: int) -> float:
     """The share of pixels whose largest channel differs by more than threshold / 255."""
     return float((np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=2) > threshold).mean())
+
+
+def side_by_side(full: np.ndarray, chosen: np.ndarray) -> np.ndarray:
+    """One picture for the docs: `full` | `chosen` | where they differ by more than 8/255 (red
+    over a dimmed `full`), a 4-pixel gap between them."""
+    differ = np.abs(full.astype(np.int16) - chosen.astype(np.int16)).max(axis=2) > 8
+    marked = (full * 0.35 + 90).astype(np.uint8)
+    marked[differ] = (230, 40, 40)
+    gap = np.full((full.shape[0], 4, 3), 255, np.uint8)
+    return np.concatenate([full, gap, chosen, gap, marked], axis=1)
 
 
 def cpu_cost(character, library, detail, agents, size, frames, spread, seed=0) -> dict:
@@ -138,6 +149,10 @@ def lod_section(params: dict) -> dict:
                 if keep:
                     label = key.replace(" ", "_")
                     write_png(os.path.join(keep, f"lod_{name}_{label}.png"), pictures[key])
+            if keep:
+                shown = f"lod {params['pixel_errors'][-1]:g} px"
+                both = side_by_side(pictures["full"], pictures[shown])
+                write_png(os.path.join(keep, f"lod_{name}.png"), both)
             out["cameras"][name] = summaries
             for r in runs.values():
                 r.free()

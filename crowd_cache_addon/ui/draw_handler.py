@@ -93,9 +93,15 @@ def detail_levels(crowd_settings, rt, crowd, clip, size, visible, frame):
         return None
     if detail.count == 1:
         return None
-    view = seeing(rt)
-    need = needed_levels(view, detail, crowd, clip, size, visible, float(crowd_settings.lod_error))
-    return rt.detail_history.levels(frame, need)
+    # Kept while the crowd, the view and the bound stay: a redraw gives the same levels (the
+    # same array), so it uploads nothing.
+    key = (clip.tobytes(), tuple(size), frame, float(crowd_settings.lod_error))
+    if rt.levels is None or rt.levels_key[0] is not crowd or rt.levels_key[1:] != key:
+        error = float(crowd_settings.lod_error)
+        need = needed_levels(seeing(rt), detail, crowd, clip, size, visible, error)
+        rt.levels = rt.detail_history.levels(frame, need)
+        rt.levels_key = (crowd, *key)
+    return rt.levels
 
 
 def plan_frame(context, scene, crowd_settings, rt, planner, clip=None):

@@ -38,6 +38,8 @@ class CrowdRuntime:
     visible_key: tuple = ()  # (crowd, clip matrix bytes) the mask `visible` is for
     visible: Any = None  # (N,) bool: the agents the last view drawn sees; None: all of them
     detail_history: Any = None  # core.lod.DetailHistory: the levels agents needed, hysteresis
+    levels_key: tuple = ()  # (crowd, view, size, frame, bound) the levels are for
+    levels: Any = None  # (N,) the level of detail each agent drew in the last view
 
     def free_gpu(self):
         renderer, self.renderer = self.renderer, None

@@ -405,6 +405,10 @@ def test_the_viewport_draws_levels_of_detail_and_counts_them(demo_crowd):
                 crowd_settings.lod, crowd_settings.colour_mode = lod_on, colour
                 assert draw_handler.draw_crowds(bpy.context, camera) == 1, rt.error
                 stats[lod_on] = dict(rt.stats)
+                if lod_on:  # a redraw of the same frame and view: the same levels, no upload
+                    levels = rt.levels
+                    assert draw_handler.draw_crowds(bpy.context, camera) == 1, rt.error
+                    assert rt.levels is levels
     finally:
         offscreen.free()
     on, off = stats[True]["levels"], stats[False]["levels"]

@@ -248,7 +248,7 @@ def render_frames(
     (docs/limits.md)."""
     import os
 
-    from .core import files, lod
+    from .core import files, limits
     from .core.errors import SpecError
     from .render import make_backend
     from .render.cache_layout import DEFAULT_FORMAT, FORMATS
@@ -269,7 +269,7 @@ def render_frames(
         seed,
         backend,
     )
-    lod.check_pixel_error(pixel_error, "--lod-error")
+    limits.check_number("--lod-error", pixel_error, *limits.LOD_ERROR_RANGE)
     cache_format = cache_format or DEFAULT_FORMAT
     if cache_format not in FORMATS:
         raise SpecError(

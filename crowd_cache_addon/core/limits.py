@@ -15,6 +15,9 @@ from .texture import DEFAULT_MAX_LAYERS, DEFAULT_MAX_SIZE
 FRAME_RANGE = (-1_048_574, 1_048_574)
 # Frames per second: time = frame / fps stays finite and exact to a microsecond over FRAME_RANGE.
 FPS_RANGE = (1e-3, 1e6)
+# The levels of detail's error bound in pixels (--lod-error, the crowd's LOD Error): below a
+# tenth of a pixel every agent draws its full mesh anyway, above 16 whole limbs may go.
+LOD_ERROR_RANGE = (0.1, 16.0)
 # Keyframes per second: above one texture row per second not even a one-second action fits.
 MAX_RATE = float(DEFAULT_MAX_SIZE)
 MAX_SPEED = 1000.0  # playback speed multipliers

@@ -25,14 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SpecError
-
 # Each level's share of the full mesh's triangles; a level that would not halve the one before is
 # left out (a small mesh has fewer levels).
 LEVEL_SHARES = (1.0, 1 / 4, 1 / 16, 1 / 64)
 LEAST_TRIANGLES = 48  # no level below this
 PIXEL_ERROR = 1.0  # the default bound of the projected error, in pixels
-PIXEL_ERROR_RANGE = (0.1, 16.0)
 WINDOW = 8  # frames over which an agent keeps the finest level it needed
 
 
@@ -193,13 +190,6 @@ def _prefix_order(levels, vertex_count):
         rank[np.unique(triangles)] = level
     order = np.argsort(-rank, kind="stable")
     return order, [int(np.count_nonzero(rank >= level)) for level in range(len(levels))]
-
-
-def check_pixel_error(value, what: str = "detail pixel error") -> float:
-    low, high = PIXEL_ERROR_RANGE
-    if not (isinstance(value, (int, float, np.floating)) and low <= value <= high):
-        raise SpecError(f"{what}: must be {low} to {high} pixels, got {value!r}")
-    return float(value)
 
 
 def needed_levels(pixels_per_unit: np.ndarray, errors: np.ndarray, pixel_error: float):

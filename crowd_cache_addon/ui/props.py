@@ -20,6 +20,7 @@ from bpy.props import (
     StringProperty,
 )
 
+from ..core.limits import LOD_ERROR_RANGE
 from .polls import has_points, is_armature  # see polls.py for why they live there
 
 POLICIES = [
@@ -217,8 +218,8 @@ class CrowdCacheCrowd(bpy.types.PropertyGroup):
     lod_error: FloatProperty(
         name="LOD Error",
         default=1.0,
-        min=0.1,
-        max=16.0,
+        min=LOD_ERROR_RANGE[0],
+        max=LOD_ERROR_RANGE[1],
         subtype="PIXEL",
         description="Quality of the levels of detail: how many pixels of the view a level's "
         "surface may be away from the full mesh's (lower: finer levels, slower)",

@@ -121,6 +121,7 @@ def test_culling_draws_the_same_pictures_and_counts_the_culled(tmp_path):
         (["--backend", "vulkan"], "--backend"),
         (["--mode", "fast"], "--mode"),
         (["--policy", "fifo"], "--policy"),
+        (["--lod-error", "0"], "--lod-error"),
         (["--cache-size", "10000000"], "GPU limit of"),
         (["--cache-size", "1000000000"], "--cache-size"),
     ],

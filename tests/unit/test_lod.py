@@ -93,8 +93,6 @@ def test_the_coarsest_level_within_the_bound_is_chosen():
     ppu = np.array([1000.0, 100.0, 99.0, 25.0, 6.0, 5.0, 0.1, np.inf])
     assert lod.needed_levels(ppu, errors, 1.0).tolist() == [0, 1, 1, 2, 2, 3, 3, 0]
     assert lod.needed_levels(ppu, errors, 0.5).tolist() == [0, 0, 0, 1, 2, 2, 3, 0]
-    with pytest.raises(Exception, match="detail pixel error"):
-        lod.check_pixel_error(0.0)
 
 
 def test_hysteresis_keeps_the_finest_level_of_the_window():

@@ -2,8 +2,10 @@
 
 The manifest sits beside the crowd_cache_addon package, but Blender wants the manifest and an
 __init__.py side by side at the zip root. So the build stages exactly what ships (the manifest, a
-root __init__.py re-exporting register/unregister, crowd_cache_addon/ and shaders/) in a temporary
-folder and runs the builder there; tests/ and docs/ never reach the zip.
+root __init__.py re-exporting register/unregister, crowd_cache_addon/ and shaders/, and the wheel
+of meshoptimizer, the levels of detail's simplifier, built for this platform and listed in the
+staged manifest's `wheels`) in a temporary folder and runs the builder there; tests/ and docs/
+never reach the zip.
 
     .venv/bin/python tools/build_extension.py [--output-dir dist]
 """
@@ -14,6 +16,7 @@ import argparse
 import pathlib
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
 
@@ -36,9 +39,47 @@ def package_version() -> str:
     return re.search(r'^__version__\s*=\s*"([^"]+)"', text, re.MULTILINE).group(1)
 
 
+def pinned(package: str) -> str:
+    """The version requirements.txt pins `package` to."""
+    text = (ROOT / "requirements.txt").read_text()
+    return re.search(rf"^{re.escape(package)}==(\S+)", text, re.MULTILINE).group(1)
+
+
+def build_wheels(folder: pathlib.Path) -> list[str]:
+    """The wheels the extension ships (Blender's manifest `wheels`): meshoptimizer, the levels
+    of detail's simplifier, at its pinned version, for this platform and Python (pip wheel; from
+    pip's cache where it is there). Paths relative to the extension's root."""
+    wheels = folder / "wheels"
+    wheels.mkdir()
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--disable-pip-version-check",
+            "-q",
+            f"meshoptimizer=={pinned('meshoptimizer')}",
+            "-w",
+            str(wheels),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    if done.returncode != 0:
+        raise SystemExit(f"pip wheel meshoptimizer failed: {done.stderr.strip()[-300:]}")
+    return sorted(f"./wheels/{path.name}" for path in wheels.glob("*.whl"))
+
+
 def stage(folder: pathlib.Path) -> pathlib.Path:
-    """Copy what ships into `folder` (the extension's source folder for the builder)."""
-    shutil.copy2(ROOT / "blender_manifest.toml", folder / "blender_manifest.toml")
+    """Copy what ships into `folder` (the extension's source folder for the builder), the
+    manifest with the wheels built for it."""
+    manifest = (ROOT / "blender_manifest.toml").read_text()
+    listed = ", ".join(f'"{wheel}"' for wheel in build_wheels(folder))
+    # Top-level keys must come before the first [table] of the manifest.
+    head, table, rest = manifest.partition("\n[")
+    (folder / "blender_manifest.toml").write_text(f"{head}\nwheels = [{listed}]\n{table}{rest}")
     (folder / "__init__.py").write_text(ROOT_INIT)
     for name in SHIPPED_FOLDERS:
         shutil.copytree(

@@ -471,3 +471,55 @@ def edit_distance(a: str, b: str) -> int:
         for j, cb in enumerate(b, 1):
             previous, row[j] = row[j], min(row[j] + 1, row[j - 1] + 1, previous + (ca != cb))
     return row[-1]
+
+
+# -- playback speed (check_playback_speed.py, check_lod_speed.py) ------------------------------
+
+MIN_SECONDS, MIN_FRAMES = 3.0, 4  # each measurement runs for both at least
+
+
+def play(name, crowd=None):
+    """Frames per second of playback now: frame changes over at least MIN_SECONDS and
+    MIN_FRAMES, the first change left out (it includes starting)."""
+    times, stats = [], []
+
+    def changed(_scene, _depsgraph=None):
+        times.append(time.perf_counter())
+        rt = runtime(crowd) if crowd is not None else None
+        if rt is not None and rt.stats:  # the latest frame drawn
+            stats.append((rt.stats["blended"], rt.stats["skinned"], rt.stats["ms"]))
+
+    bpy.app.handlers.frame_change_post.append(changed)
+    try:
+        op(bpy.ops.screen.animation_play)
+        yield from wait_until(
+            lambda: len(times) >= MIN_FRAMES + 2 and times[-1] - times[1] >= MIN_SECONDS,
+            f"{name}: playback",
+            timeout=120,
+        )
+        with in_view3d():
+            bpy.ops.screen.animation_cancel(restore_frame=False)
+    finally:
+        bpy.app.handlers.frame_change_post.remove(changed)
+    frames = len(times) - 2
+    seconds = times[-1] - times[1]
+    result = {"name": name, "fps": frames / seconds, "frames": frames, "seconds": seconds}
+    if stats:
+        blended, skinned, _ = np.array(stats[1:]).sum(axis=0)
+        result["blended_share"] = float(blended / max(1, blended + skinned))
+        # The crowd's own draw callback (planning and drawing it), as the Statistics show.
+        result["crowd_ms"] = float(np.median([ms for _, _, ms in stats[1:]]))
+    print(f"playback {name}: {result['fps']:.2f} fps", flush=True)
+    yield 0.5
+    return result
+
+
+def median_of(runs) -> dict:
+    """One configuration's runs as one result: the median fps, every run's beside it."""
+    fps = [run["fps"] for run in runs]
+    result = dict(runs[0], fps=float(np.median(fps)), fps_runs=fps)
+    if "crowd_ms" in runs[0]:
+        result["crowd_ms"] = float(np.median([run["crowd_ms"] for run in runs]))
+    result["frames"] = sum(run["frames"] for run in runs)
+    result["seconds"] = sum(run["seconds"] for run in runs)
+    return result

@@ -192,9 +192,8 @@ class CROWD_CACHE_PT_cache(_CrowdSubPanel, bpy.types.Panel):
         layout.prop(crowd_settings, "planner")
         layout.prop(crowd_settings, "prefetch")
         layout.prop(crowd_settings, "cull")
-        row = layout.row()
-        row.prop(crowd_settings, "lod")
-        row.prop(crowd_settings, "lod_error")
+        layout.prop(crowd_settings, "lod")
+        layout.prop(crowd_settings, "lod_error")  # its own line: beside the toggle it is cut off
         layout.prop(crowd_settings, "colour_mode")
 
 

@@ -1,4 +1,4 @@
-# gui-screen: 1200x2700
+# gui-screen: 1200x3100
 """The Crowd tab as a user reads it, at the default sidebar width with every sub-panel open.
 
 The UI is drawn at twice its scale (on a tall screen, so that every sub-panel fits) and read back

@@ -33,7 +33,7 @@ fi
 
 rm -rf "$out"
 mkdir -p "$out"
-"$checkout/.venv/bin/python" "$checkout/tools/build_extension.py" --output-dir "$out/dist" >"$out/build.log" 2>&1 \
+"$checkout/.venv/bin/python" "$checkout/tools/build_extension.py" --output-dir "$out/dist" --wheels >"$out/build.log" 2>&1 \
   || fail "building the extension zip failed (see $out/build.log)"
 
 # One private mount and PID namespace for the whole run: its mounts (the checkout, ../shared,

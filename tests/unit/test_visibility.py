@@ -10,26 +10,15 @@ from crowd_cache_addon.core.crowd import Crowd, placement
 from crowd_cache_addon.core.planner import Planner, plan_timeline
 from crowd_cache_addon.core.skinning import skin_positions
 from crowd_cache_addon.core.visibility import Visibility, culling_stats, frustum_planes
+from crowd_cache_addon.render.camera import look_at, perspective
 
 
 def _look_at(eye, target):
-    forward = np.asarray(target, float) - eye
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, (0, 0, 1.0))
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    view = np.eye(4)
-    view[0, :3], view[1, :3], view[2, :3] = right, up, -forward
-    view[:3, 3] = -view[:3, :3] @ eye
-    return view
+    return look_at(eye, target).astype(np.float64)
 
 
 def _perspective(fov_degrees, aspect, near, far):
-    f = 1.0 / np.tan(np.radians(fov_degrees) / 2.0)
-    p = np.zeros((4, 4))
-    p[0, 0], p[1, 1] = f / aspect, f
-    p[2, 2], p[2, 3], p[3, 2] = (far + near) / (near - far), 2 * far * near / (near - far), -1.0
-    return p
+    return perspective(fov_degrees, aspect, near, far).astype(np.float64)
 
 
 def _character():

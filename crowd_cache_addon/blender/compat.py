@@ -81,6 +81,15 @@ def object_slots(action) -> list:
     return [s for s in action.slots if s.target_id_type in ("OBJECT", "UNSPECIFIED")]
 
 
+def material_nodes(material):
+    """The node tree `material` renders with, or None: before 5.0 a material can have its nodes
+    off (Use Nodes), and then draws in its viewport display colour; 5.0 always uses them (and
+    deprecates the switch)."""
+    if bpy.app.version < (5, 0, 0) and not material.use_nodes:
+        return None
+    return material.node_tree
+
+
 # -- output formats, the compositor and the sequencer (docs/rendering.md, "Shots") ------------
 #
 # Blender 5.0 groups file formats by a media type (image, multilayer image, video) that must be

@@ -23,12 +23,19 @@ import numpy as np
 from .. import simplify
 from ..core import lod, root_motion
 from ..core.animation import DEFAULT_RATE, Action, ActionTable
-from ..core.character import INFLUENCES, OBJECT_BONE, AnimationLibrary, Character, WeightReport
+from ..core.character import (
+    INFLUENCES,
+    OBJECT_BONE,
+    AnimationLibrary,
+    Character,
+    DrawVertices,
+    WeightReport,
+)
 from ..core.dual_quaternion import BLOCK_ROWS, dual_quaternion_blocks
 from ..core.errors import CharacterError
 from ..core.skinning import keyframe_poses
 from ..core.texture import TextureLayout, rows_per_bone
-from . import binding, sampling, snapshot, weights
+from . import binding, materials, sampling, snapshot, weights
 from .binding import ARMATURE, BONE, MeshBinding, character_meshes
 
 LOOP_TOLERANCE = (
@@ -125,6 +132,7 @@ class _Geometry:
     triangles: np.ndarray  # (T, 3) local indices
     groups: weights.Memberships
     group_names: list[str]
+    corners: materials.Corners  # the triangles' corners: material slots and UVs
 
 
 def _read(mesh, group_names, positions) -> _Geometry:
@@ -135,6 +143,7 @@ def _read(mesh, group_names, positions) -> _Geometry:
         _vectors(mesh.loop_triangles, "vertices", dtype=np.int32),
         weights.memberships(mesh),
         group_names,
+        materials.read_corners(mesh),
     )
 
 
@@ -327,6 +336,8 @@ class Rig:
         world_now, posed_now = self._posed(evaluated)
         current = world_now @ posed_now @ self.inverse_bind[:-1]  # S_b(0), places rigid parts
         positions, normals, triangles, influences, flags = [], [], [], [], []
+        corner_materials, corner_uvs = [], []
+        looks = materials.Collector()
         start, warnings, report = 0, [], WeightReport()
         for part in self.bindings:
             ob = part.object
@@ -345,8 +356,11 @@ class Rig:
             if part.follows == BONE:  # rigid: undo the bone's current pose so S_b(0) puts it back
                 world = np.linalg.inv(current[self.bone_index[part.bone]]) @ world
             tris = geometry.triangles
+            material, uv = looks.part(ob, geometry.corners)
             if np.linalg.det(world[:3, :3]) < 0:  # mirrored: keep the faces turned outwards
-                tris = tris[:, [0, 2, 1]]
+                tris, uv = tris[:, [0, 2, 1]], uv[:, [0, 2, 1]]
+            corner_materials.append(np.repeat(material[:, None], 3, axis=1))
+            corner_uvs.append(uv)
             positions.append(_transform(world, geometry.positions))
             normals.append(_transform_normals(world, geometry.normals))
             triangles.append(tris + start)
@@ -400,11 +414,17 @@ class Rig:
         if self.scale_warning:
             warnings.append(self.scale_warning)
         warnings += self._shape_key_warnings()
+        if looks.warning():
+            warnings.append(looks.warning())
+        all_triangles = np.concatenate(triangles).astype(np.uint32)
+        draw = DrawVertices.of_corners(
+            all_triangles, np.concatenate(corner_uvs), np.concatenate(corner_materials)
+        )
         return Character(
             name=self.armature.name,
             positions=all_positions.astype(np.float32),
             normals=np.concatenate(normals).astype(np.float32),
-            triangles=np.concatenate(triangles).astype(np.uint32),
+            triangles=all_triangles,
             bone_indices=indices,
             bone_weights=kept,
             bone_names=list(self.palette),
@@ -413,6 +433,9 @@ class Rig:
             warnings=warnings,
             dual_quaternion=dual_quaternion if self.dual_quaternions else None,
             object_bone=self.object_bone,
+            materials=looks.materials,
+            images=looks.images,
+            draw=draw,
         )
 
     def _shape_key_warnings(self) -> list[str]:

@@ -232,7 +232,7 @@ def render_frames(
     seed: int = 0,
     fps: float = 24.0,
     view: str = "above",
-    colour: str = "plain",
+    colour: str = "material",
     stats_path: str | None = None,
     progress=None,
     character_options: dict | None = None,

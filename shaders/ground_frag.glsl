@@ -1,3 +1,16 @@
+/* Key light from u_light, a sky/ground hemisphere fill (world +Z is up): a display colour. */
+vec3 shade(vec3 colour, vec3 normal, bool front_facing)
+{
+  vec3 n = normalize(normal);
+  if (!front_facing) {
+    n = -n;
+  }
+  float key = max(dot(n, u_light.xyz), 0.0);
+  float sky = 0.5 + 0.5 * n.z;
+  vec3 lit = colour * (0.18 + 0.32 * sky + 0.75 * key);
+  return srgb_encode(lit);
+}
+
 /* The ground fades into the background towards its edge, with a faint metre grid for scale. */
 void main()
 {

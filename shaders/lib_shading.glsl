@@ -1,4 +1,4 @@
-/* Simple solid shading that reads well in a viewport. */
+/* Display colours: the sRGB curve, and what a framebuffer gets. */
 
 /* Linear light to display values with the exact sRGB curve, and back. */
 vec3 srgb_encode(vec3 linear)
@@ -19,18 +19,4 @@ vec3 srgb_decode(vec3 display)
 vec3 framebuffer_colour(vec3 display)
 {
   return srgbTarget ? srgb_decode(display) : display;
-}
-
-/* Key light from u_light, a sky/ground hemisphere fill (world +Z is up), both sides lit; the
- * result is a display (sRGB-encoded) colour. */
-vec3 shade(vec3 colour, vec3 normal, bool front_facing)
-{
-  vec3 n = normalize(normal);
-  if (!front_facing) {
-    n = -n;
-  }
-  float key = max(dot(n, u_light.xyz), 0.0);
-  float sky = 0.5 + 0.5 * n.z;
-  vec3 lit = colour * (0.18 + 0.32 * sky + 0.75 * key);
-  return srgb_encode(lit);
 }

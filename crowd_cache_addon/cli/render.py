@@ -120,9 +120,11 @@ def add_arguments(parser):
     )
     parser.add_argument(
         "--colour",
-        default="plain",
-        help="plain (a tint per agent), action (a hue per action), state (green blended, "
-        "orange skinned) or lod (white full detail, then blue, yellow, red) (default plain)",
+        default="material",
+        help="material (the character's materials and images, lit as Solid mode's Studio "
+        "lighting), flat (the same unlit), or the diagnostics plain (a tint per agent), action "
+        "(a hue per action), state (green blended, orange skinned) or lod (white full detail, "
+        "then blue, yellow, red) (default material)",
     )
     parser.add_argument(
         "--camera", default=None, help="a saved shot: the camera object (default: the scene's)"

@@ -83,6 +83,11 @@ class Backend(ABC):
         """A texture holding `data`; layered: a 2D array texture from (layers, h, w, 4) data."""
 
     @abstractmethod
+    def image_texture(self, data: np.ndarray):
+        """An RGBA8 2D array texture from (layers, h, w, 4) uint8 data, fetched as k / 255: the
+        character's images (core/images.py), sRGB-encoded, which the shaders decode."""
+
+    @abstractmethod
     def update_texture(self, texture, data: np.ndarray):
         """Replace the whole contents of a 2D texture (same shape); returns the handle to use from
         now on (a backend without partial uploads may have to create a new texture)."""

@@ -74,7 +74,7 @@ def create_info(program: Program) -> gpu.types.GPUShaderCreateInfo:
     for location, (name, kind) in enumerate(program.outputs):
         info.fragment_out(location, kind, name)
     info.vertex_source("\n".join([*readers(program), library_source(program.vertex)]))
-    info.fragment_source(library_source(program.fragment))
+    info.fragment_source("\n".join([*readers(program), library_source(program.fragment)]))
     return info
 
 
@@ -246,6 +246,15 @@ class BlenderBackend(Backend):
         flat = np.ascontiguousarray(data, dtype=np.float32).ravel()
         buffer = gpu.types.Buffer("FLOAT", flat.size, flat)  # copied into the texture right away
         return _new_texture(size, format, what, data=buffer, **extra)
+
+    def image_texture(self, data):
+        layers, height, width = data.shape[:3]
+        what = f"a {width}x{height}x{layers} RGBA8 texture"
+        check_texture(width, height, layers, self.max_texture_size, self.max_texture_layers, what)
+        # Blender takes float data only; the driver stores k / 255 as k again.
+        flat = np.ascontiguousarray(data, dtype=np.float32).ravel() / 255.0
+        buffer = gpu.types.Buffer("FLOAT", flat.size, flat)
+        return _new_texture((width, height), "RGBA8", what, data=buffer, layers=layers)
 
     def update_texture(self, texture, data):
         # No partial uploads in bpy: a new texture of the same size replaces the old one.

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.studio_light import DEFAULT, StudioLight
+
 # Towards the light, in view space (x right, y up, z towards the viewer).
 LIGHT_IN_VIEW = np.array([-0.45, 0.55, 0.70])
 
@@ -26,6 +28,8 @@ VIEWS = {
 class Camera:
     view: np.ndarray  # (4, 4) world -> view
     projection: np.ndarray  # (4, 4) view -> clip
+    # What the material colour mode lights with: Solid mode's studio light, fixed to this view.
+    studio: StudioLight = DEFAULT
 
     @property
     def view_projection(self) -> np.ndarray:

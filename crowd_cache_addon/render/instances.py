@@ -21,8 +21,6 @@ import numpy as np
 
 from .interface import INSTANCE
 
-COLOUR_MODES = ("plain", "action", "state", "lod")
-
 # Clothing-like colours; each agent takes one, a little lighter or darker.
 _PALETTE = np.array(
     [
@@ -70,7 +68,7 @@ def colours(
     mode: str, tints: np.ndarray, action: np.ndarray, state: int, level: int = 0
 ) -> np.ndarray:
     """(n, 3) colours of instances with these tints and actions, all drawn in one `state` and at
-    one level of detail."""
+    one level of detail, in the diagnostic colour modes ("plain", "action", "state", "lod")."""
     if mode == "action":  # keep a little of the agent's own tint so neighbours stay apart
         return 0.8 * action_colours(action) + 0.2 * tints
     if mode == "state":

@@ -5,9 +5,9 @@ from the `Program` entries below (Blender through GPUShaderCreateInfo, moderngl 
 GLSL, see shader_source.py), so the two can never disagree about a name, a type or a binding.
 
 Types use Blender's create-info names: samplers FLOAT_2D, FLOAT_2D_ARRAY, UINT_2D; uniforms
-(push constants) BOOL, INT, FLOAT, VEC4, MAT4; vertex inputs and varyings UINT, VEC3, VEC4, UVEC4;
-outputs VEC4, UVEC4. Sampler bindings are the positions in `samplers`, uniform-block bindings the
-positions in `blocks`.
+(push constants) BOOL, INT, FLOAT, VEC4, MAT4; vertex inputs and varyings UINT, VEC2, VEC3, VEC4,
+UVEC4; outputs VEC4, UVEC4. Sampler bindings are the positions in `samplers`, uniform-block
+bindings the positions in `blocks`.
 
 Per-instance data lives in uniform blocks: arrays of records (`Struct`, std140, every member
 16 bytes), UNIFORM_BLOCK_BYTES per block, declared as flat uvec4 arrays and read through
@@ -61,6 +61,7 @@ class Struct:
 
     name: str
     fields: tuple[tuple[str, str], ...]  # (member, VEC4 | UVEC4)
+    records: int = 0  # records a block holds; 0: as many as UNIFORM_BLOCK_BYTES holds
 
     @property
     def nbytes(self) -> int:
@@ -69,7 +70,7 @@ class Struct:
     @property
     def per_block(self) -> int:
         """Records in one uniform block."""
-        return UNIFORM_BLOCK_BYTES // self.nbytes
+        return self.records or UNIFORM_BLOCK_BYTES // self.nbytes
 
     @property
     def glsl(self) -> str:
@@ -101,11 +102,38 @@ class Struct:
 
 INSTANCE = Struct("Instance", (("place", "VEC4"), ("rotation", "VEC4"), ("state", "UVEC4")))
 BAKE = Struct("Bake", (("bounds", "VEC4"), ("key", "UVEC4")))
-assert INSTANCE.dtype.itemsize == INSTANCE.nbytes and BAKE.dtype.itemsize == BAKE.nbytes
+# The look of a draw (render/look.py): one record. The eye (xyz; w = 1 for a perspective camera,
+# 0 for an orthographic one, whose eye direction xyz is then the view's back axis), the studio
+# light's ambient colour (w: 1 where specular highlights are on), the image layers (level-0 width,
+# height, mip levels, material count), then the four lights' world-space directions towards them
+# (w: Blender's "smooth", the wrap), diffuse and specular colours.
+LOOK = Struct(
+    "Look",
+    (("eye", "VEC4"), ("ambient", "VEC4"), ("images", "VEC4"))
+    + tuple((f"{what}{i}", "VEC4") for what in ("light", "diffuse", "specular") for i in range(4)),
+    records=1,
+)
+# Per material: image = (layer or -1, alpha clip or -1, 1 for Closest, 1 for Extend), shading =
+# (roughness and metallic as Workbench reads them, 0, 0).
+MATERIAL_RECORDS = 512
+MATERIAL = Struct("Surface", (("image", "VEC4"), ("shading", "VEC4")), records=MATERIAL_RECORDS)
+assert all(s.dtype.itemsize == s.nbytes for s in (INSTANCE, BAKE, LOOK, MATERIAL))
+
+# Colour modes (u_colour_mode): the character's materials lit as Solid mode's Studio lighting, the
+# same unlit (as Flat lighting shows them), then the diagnostic tints of render/instances.py.
+COLOUR_MODES = ("material", "flat", "plain", "action", "state", "lod")
+# Per (variation row, material) of the colour variation texture u_variation: the three rows of a
+# 3x3 linear-RGB matrix (core/variation.py), row-wrapped VARIATION_WIDTH texels wide.
+VARIATION_TEXELS = 3
+VARIATION_WIDTH = 1024
 
 DEFINES = {
     "INSTANCES_PER_BLOCK": INSTANCE.per_block,
     "BAKES_PER_BLOCK": BAKE.per_block,
+    "COLOUR_MATERIAL": COLOUR_MODES.index("material"),
+    "COLOUR_FLAT": COLOUR_MODES.index("flat"),
+    "VARIATION_TEXELS": VARIATION_TEXELS,
+    "VARIATION_WIDTH": VARIATION_WIDTH,
 }
 
 
@@ -138,7 +166,7 @@ class Program:
         return dict(self.blocks)[name].per_block
 
 
-# Vertex attributes of the character mesh (bone indices travel as floats: exact below 2^24);
+# Vertex attributes of the skinned mesh (bone indices travel as floats: exact below 2^24);
 # a_dual_quaternion is 1 on Preserve Volume vertices (shaders/lib_skinning.glsl), else 0.
 MESH_INPUTS = (
     ("a_position", "VEC3"),
@@ -147,20 +175,36 @@ MESH_INPUTS = (
     ("a_weights", "VEC4"),
     ("a_dual_quaternion", "FLOAT"),
 )
+# What a draw vertex adds (core.character.DrawVertices): (u, v, material, source vertex), all
+# exact as floats below 2^24; the draw mesh also carries its source's MESH_INPUTS.
+DRAW_INPUT = ("a_draw", "VEC4")
 
 _DRAW_UNIFORMS = (
     ("u_view_projection", "MAT4"),
-    ("u_light", "VEC4"),  # xyz: unit direction towards the key light, world space
+    ("u_colour_mode", "INT"),  # COLOUR_MODES
     # Blender's own name: Blender sets it when the framebuffer encodes sRGB itself (its viewport
     # overlay); nothing sets it elsewhere, so it stays false.
     ("srgbTarget", "BOOL"),
 )
-# The colour stays packed (RGB8) until the fragment stage: vertices far outnumber the pixels a
-# vertex-bound crowd covers.
-_DRAW_VARYINGS = (Varying("v_normal", "VEC3"), Varying("v_colour", "UINT", "flat"))
+# The colour stays packed (RGB8, or the variation row in the material modes) until the fragment
+# stage: vertices far outnumber the pixels a vertex-bound crowd covers.
+_DRAW_VARYINGS = (
+    Varying("v_normal", "VEC3"),
+    Varying("v_colour", "UINT", "flat"),
+    Varying("v_position", "VEC3"),  # world space, for the view direction of highlights
+    Varying("v_uv", "VEC2"),
+    Varying("v_material", "UINT", "flat"),
+)
 _DRAW_OUTPUTS = (("frag_colour", "VEC4"),)
-_DRAW_FRAGMENT = ("lib_shading.glsl", "crowd_frag.glsl")
-_DRAW_BLOCKS = (("u_instances", INSTANCE),)
+_DRAW_FRAGMENT = (
+    "lib_common.glsl",
+    "lib_shading.glsl",
+    "lib_studio.glsl",
+    "lib_material.glsl",
+    "crowd_frag.glsl",
+)
+_DRAW_SAMPLERS = (("u_images", "FLOAT_2D_ARRAY"), ("u_variation", "FLOAT_2D"))
+_DRAW_BLOCKS = (("u_instances", INSTANCE), ("u_look", LOOK), ("u_materials", MATERIAL))
 _VERTEX_LIBS = ("lib_common.glsl", "lib_agents.glsl")
 
 
@@ -189,10 +233,10 @@ def _cache_programs(cache_format) -> tuple[Program, ...]:
             name=f"blend_{cache_format.name}",
             vertex=_VERTEX_LIBS + ("lib_cache.glsl", "blend_vert.glsl"),
             fragment=_DRAW_FRAGMENT,
-            samplers=(("u_cache", "UINT_2D"),),
+            samplers=(("u_cache", "UINT_2D"),) + _DRAW_SAMPLERS,
             # The cache's width as a uniform: a texture-size query per vertex costs more.
             uniforms=_DRAW_UNIFORMS + (("u_vertex_count", "INT"), ("u_cache_width", "INT")),
-            inputs=(),  # everything comes from the cache, addressed by gl_VertexID
+            inputs=(DRAW_INPUT,),  # the rest comes from the cache, at the source vertex
             varyings=_DRAW_VARYINGS,
             outputs=_DRAW_OUTPUTS,
             blocks=_DRAW_BLOCKS,
@@ -207,9 +251,9 @@ _PROGRAMS = (
         name="skin",
         vertex=_VERTEX_LIBS + ("lib_skinning.glsl", "skin_vert.glsl"),
         fragment=_DRAW_FRAGMENT,
-        samplers=(("u_anim", "FLOAT_2D_ARRAY"),),
+        samplers=(("u_anim", "FLOAT_2D_ARRAY"),) + _DRAW_SAMPLERS,
         uniforms=_DRAW_UNIFORMS,
-        inputs=MESH_INPUTS,
+        inputs=MESH_INPUTS + (DRAW_INPUT,),
         varyings=_DRAW_VARYINGS,
         outputs=_DRAW_OUTPUTS,
         blocks=_DRAW_BLOCKS,
@@ -237,9 +281,9 @@ _PROGRAMS = (
         name="static",
         vertex=_VERTEX_LIBS + ("static_vert.glsl",),
         fragment=_DRAW_FRAGMENT,
-        samplers=(),
+        samplers=_DRAW_SAMPLERS,
         uniforms=_DRAW_UNIFORMS,
-        inputs=(("a_position", "VEC3"), ("a_normal", "VEC3")),
+        inputs=(("a_position", "VEC3"), ("a_normal", "VEC3"), DRAW_INPUT),
         varyings=_DRAW_VARYINGS,
         outputs=_DRAW_OUTPUTS,
         blocks=_DRAW_BLOCKS,

@@ -12,6 +12,7 @@ refusal is a LimitError quoting both numbers. Pure Python: no GPU is needed to a
 from __future__ import annotations
 
 from ..core.errors import LimitError
+from ..core.images import MipLayout, layout_for
 from ..core.limits import show
 from ..core.texture import DEFAULT_MAX_LAYERS, DEFAULT_MAX_SIZE, layout_of
 from . import interface
@@ -81,3 +82,45 @@ def check_renderer(
         check_cache(character.vertex_count, capacity, max_size, cache_format),
         check_library(library, max_size, max_layers),
     )
+
+
+def check_images(images, max_size: int | None = None, max_layers: int | None = None):
+    """(layer layout or None without images, warning or None) of a character's images: one layer
+    each, level 0 and its mip chain side by side (core/images.py). Images larger than the GPU's
+    texture size allows are drawn smaller, with a warning quoting both sizes; more images than
+    it has layers are refused."""
+    if not images:
+        return None, None
+    most = int(max_layers or DEFAULT_MAX_LAYERS)
+    if len(images) > most:
+        raise LimitError(
+            f"character: {len(images)} images need as many texture layers, over the GPU limit "
+            f"of {most}"
+        )
+    size = _size(max_size)
+    layout, scale = layout_for(images, size)
+    if max(layout.size) > size:  # not even one texel fits
+        raise LimitError(f"character images: {size} texels per side on this GPU is too small")
+    warning = None
+    if scale < 1.0:
+        full = MipLayout(int(layout.width / scale), int(layout.height / scale))
+        largest = max(images, key=lambda i: i.size[0] * i.size[1])
+        warning = (
+            f"image '{largest.name}': its {full.width}x{full.height} texels and their mip levels "
+            f"({full.size[0]}x{full.size[1]}) exceed the GPU texture limit of {size}; drawn at "
+            f"{layout.width}x{layout.height}"
+        )
+    return layout, warning
+
+
+def check_variation(texels: int, width: int, max_size: int | None = None, agents: int = 0) -> int:
+    """Rows of the colour-variation texture (`width` texels each) that `texels` texels take,
+    refused over the GPU's texture height."""
+    rows = max(1, -(-texels // width))
+    size = _size(max_size)
+    if rows > size:
+        raise LimitError(
+            f"colour variation: {show(agents)} agents take {rows} texture rows, over the GPU "
+            f"limit of {size}"
+        )
+    return rows

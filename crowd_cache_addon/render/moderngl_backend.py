@@ -173,6 +173,16 @@ class ModernGLBackend(Backend):
         self.check_errors(f"uploading {what}")
         return texture
 
+    def image_texture(self, data):
+        data = np.ascontiguousarray(data, dtype=np.uint8)
+        layers, height, width = data.shape[:3]
+        what = f"a {width}x{height}x{layers} RGBA8 texture"
+        check_texture(width, height, layers, self.max_texture_size, self.max_texture_layers, what)
+        texture = self.ctx.texture_array((width, height, layers), 4, data.tobytes(), dtype="f1")
+        texture.filter = (self._mgl.NEAREST, self._mgl.NEAREST)  # only texelFetch reads it
+        self.check_errors(f"uploading {what}")
+        return texture
+
     def update_texture(self, texture, data):
         dtype = np.uint32 if texture.dtype == "u4" else np.float32
         texture.write(np.ascontiguousarray(data, dtype=dtype))

@@ -18,15 +18,32 @@ import numpy as np
 from ..core import lod
 from ..core.character import AnimationLibrary, Character
 from ..core.errors import SpecError
+from ..core.images import image_layers
 from ..core.plan import FramePlan, FrameStats
 from ..core.texture import animation_texture
-from . import instances
+from ..core.variation import colour_transforms
+from . import instances, look
 from .cache_layout import DEFAULT_FORMAT, IDENTITY_BOUNDS, key_bounds
-from .instances import BLENDED, COLOUR_MODES, REST, SKINNED, agent_tints
-from .interface import BAKE, INSTANCE, skinning_program
-from .limits import check_agents, check_cache, check_picture, check_renderer
+from .instances import BLENDED, REST, SKINNED, agent_tints
+from .interface import (
+    BAKE,
+    COLOUR_MODES,
+    INSTANCE,
+    VARIATION_TEXELS,
+    VARIATION_WIDTH,
+    skinning_program,
+)
+from .limits import (
+    check_agents,
+    check_cache,
+    check_images,
+    check_picture,
+    check_renderer,
+    check_variation,
+)
 
 MODES = ("cache", "skin", "baked", "static")
+MATERIAL_MODES = ("material", "flat")  # the colour modes that draw the character's materials
 BACKGROUND = (0.58, 0.62, 0.66, 1.0)
 GROUND = (0.44, 0.43, 0.40, 1.0)
 
@@ -81,6 +98,25 @@ def _dual_quaternion_flags(character: Character) -> np.ndarray:
     if character.dual_quaternion is not None:
         flags[character.dual_quaternion, 0] = 1.0
     return flags
+
+
+def _draw_attributes(character: Character, place: np.ndarray) -> dict:
+    """The draw mesh's vertex attributes: each draw vertex's source vertex data, and a_draw,
+    whose w is where its source sits in a cache slot (`place`: per skinned vertex)."""
+    draw = character.draw_vertices
+    source = draw.source.astype(np.intp)
+    a_draw = np.empty((draw.count, 4), dtype=np.float32)
+    a_draw[:, :2] = draw.uv
+    a_draw[:, 2] = draw.material
+    a_draw[:, 3] = place[source]
+    return {
+        "a_position": character.positions[source],
+        "a_normal": character.normals[source],
+        "a_bones": character.bone_indices[source].astype(np.float32),
+        "a_weights": character.bone_weights[source],
+        "a_dual_quaternion": _dual_quaternion_flags(character)[source],
+        "a_draw": a_draw,
+    }
 
 
 def _same(key, other) -> bool:
@@ -138,6 +174,7 @@ class CrowdRenderer:
         self._target_size = None
         self._baked_plan = None  # the last plan whose keys were baked
         self._records_key = None  # what the instance blocks hold now
+        self._look_bytes = None  # what the look block holds now
         self._tints = np.zeros((0, 3), np.float32)
         self._placements = np.zeros((0, 8), np.float32)
         self._linear = None  # the 3x3 parts _placements was made from, (n, 9)
@@ -146,6 +183,16 @@ class CrowdRenderer:
         self._rest_bounds = None  # the character's, for the ground
         self._detail = None  # core.lod.DetailLevels, made on first use (self.detail)
         self.slot_bounds = np.tile(IDENTITY_BOUNDS, (max(self.capacity, 1), 1))
+        # The look: every image's layer layout (refused or downscaled before any GPU work) and
+        # the colour variation (set_variation).
+        self.image_layout, image_warning = check_images(
+            character.images, backend.max_texture_size, backend.max_texture_layers
+        )
+        self.warnings = [image_warning] if image_warning else []
+        self.palettes = [None] * len(character.materials)
+        self.seed = 0
+        self._variation_key = None
+        self._variation_rows = 1
 
     # -- resources, created on first use ------------------------------------------------------
 
@@ -190,14 +237,11 @@ class CrowdRenderer:
         return out
 
     def _mesh(self):
+        """The skinned vertices, one bake point each."""
         c = self.character
 
         def create():
-            detail = self.detail
-            order = detail.order
-            # Triangles in order of their first vertex: neighbouring triangles share vertices, so
-            # drivers that shade vertices in batches (llvmpipe) shade each one fewer times.
-            levels = [t[np.argsort(t.min(axis=1), kind="stable")] for t in detail.drawn_triangles()]
+            order = self.detail.order
             return self.backend.mesh(
                 {
                     "a_position": c.positions[order],
@@ -206,11 +250,107 @@ class CrowdRenderer:
                     "a_weights": c.bone_weights[order],
                     "a_dual_quaternion": _dual_quaternion_flags(c)[order],
                 },
-                levels[0],
-                levels[1:],
+                # The bake draws these vertices as points: the triangles are never drawn.
+                self.detail.drawn_triangles()[0],
             )
 
         return self._resource("mesh", create)
+
+    def _draw_mesh(self):
+        """The draw vertices (core.character.DrawVertices) and their triangles at every level of
+        detail: what every draw rasterises. Each carries its source vertex's skinning data and the
+        place the blend draw reads the cache at."""
+        c = self.character
+        draw = c.draw_vertices
+
+        def create():
+            detail = self.detail
+            place = np.empty(c.vertex_count, np.int64)
+            place[detail.order] = np.arange(c.vertex_count)
+            # The coarser levels are over skinned vertices: each corner shows its vertex's first
+            # draw vertex (a coarse triangle across a UV seam takes one side's UVs; such levels
+            # are drawn only where the error is below a pixel or so).
+            first = np.zeros(c.vertex_count, np.uint32)
+            first[draw.source[::-1]] = np.arange(draw.count, dtype=np.uint32)[::-1]
+            levels = [draw.triangles] + [first[t] for t in detail.triangles[1:]]
+            # Triangles in order of their first vertex: neighbouring triangles share vertices, so
+            # drivers that shade vertices in batches (llvmpipe) shade each one fewer times.
+            levels = [t[np.argsort(t.min(axis=1), kind="stable")] for t in levels]
+            return self.backend.mesh(_draw_attributes(c, place), levels[0], levels[1:])
+
+        return self._resource("draw_mesh", create)
+
+    def _images(self):
+        """Every image of the character, one sRGB8 layer each with its mip chain (one white
+        texel where there is none)."""
+
+        def create():
+            if self.image_layout is None:
+                return self.backend.image_texture(np.full((1, 1, 1, 4), 255, dtype=np.uint8))
+            return self.backend.image_texture(
+                image_layers(self.character.images, self.image_layout)
+            )
+
+        return self._resource("images", create)
+
+    def _look_block(self, camera):
+        """The look block of a draw through `camera`, uploaded only when it changes (a redraw
+        from the same view uploads nothing)."""
+        record = look.look_record(
+            camera, camera.studio, self.image_layout, len(self.character.materials)
+        )
+        if record.tobytes() != self._look_bytes or "look" not in self._blocks:
+            self._upload_blocks("look", record, 1)
+            self._look_bytes = record.tobytes()
+        return self._blocks["look"][0]
+
+    def _materials(self):
+        return self._resource(
+            "materials", lambda: self.backend.block(look.material_records(self.character.materials))
+        )
+
+    def set_variation(self, palettes, seed: int):
+        """The colour variation (core/variation.py): a Palette or None per material, and the
+        seed agents draw their colours from."""
+        palettes = list(palettes)
+        if len(palettes) != len(self.character.materials):
+            raise SpecError(
+                f"colour variation: {len(palettes)} palettes for "
+                f"{len(self.character.materials)} materials"
+            )
+        if (palettes, int(seed)) != (self.palettes, self.seed):
+            self.palettes, self.seed = palettes, int(seed)
+            self._variation_key = None
+
+    def _variation(self, crowd):
+        """The colour variation texture: one 3x3 matrix per (row, material). Without a palette
+        (and no point colours) every agent shares row 0."""
+        colours = getattr(crowd, "colours", None)
+        varies = colours is not None or any(p is not None and p.varies for p in self.palettes)
+        ids = crowd.ids if crowd.ids is not None else None
+        key = (varies, len(crowd) if varies else 0, ids, colours)
+        if self._variation_key is not None and _same(key, self._variation_key):
+            return self._resources["variation"]
+        bases = [m.colour for m in self.character.materials]
+        if varies:
+            identities = np.arange(len(crowd)) if ids is None else ids
+            matrices = colour_transforms(bases, self.palettes, self.seed, identities, colours)
+        else:
+            matrices = colour_transforms(bases, [None] * len(bases), 0, np.zeros(1))
+        rows = len(matrices)
+        texels = matrices.reshape(-1, 3)  # matrix rows, in (row, material, k) order
+        height = check_variation(
+            len(texels), VARIATION_WIDTH, self.backend.max_texture_size, len(crowd)
+        )
+        data = np.zeros((height * VARIATION_WIDTH, 4), dtype=np.float32)
+        data[: len(texels), :3] = texels
+        assert VARIATION_TEXELS == matrices.shape[2]
+        self.backend.free(self._resources.pop("variation", None))
+        self._resources["variation"] = self.backend.texture(
+            data.reshape(height, VARIATION_WIDTH, 4), "RGBA32F"
+        )
+        self._variation_key, self._variation_rows = key, rows
+        return self._resources["variation"]
 
     def _cache(self, name="cache", layout=None):
         layout = layout or self.cache_layout
@@ -285,6 +425,8 @@ class CrowdRenderer:
         self._target_size = None
         self._baked_plan = None
         self._records_key = None
+        self._look_bytes = None
+        self._variation_key = None
         self.slot_bounds[:] = IDENTITY_BOUNDS
 
     # -- one frame --------------------------------------------------------------------------
@@ -426,8 +568,14 @@ class CrowdRenderer:
                 order = np.flatnonzero(chosen if count == 1 else chosen & (levels == level))
                 if not len(order):
                     continue
-                tints, action = self._tints[order], plan.action[order]
-                colour = instances.rgb8(instances.colours(colour_mode, tints, action, state, level))
+                if colour_mode in MATERIAL_MODES:  # the agent's row of the colour variation
+                    many = self._variation_rows > 1
+                    colour = order.astype(np.uint32) if many else np.zeros(len(order), np.uint32)
+                else:
+                    tints, action = self._tints[order], plan.action[order]
+                    colour = instances.rgb8(
+                        instances.colours(colour_mode, tints, action, state, level)
+                    )
                 records = instances.records(
                     self._placements,
                     order,
@@ -447,7 +595,7 @@ class CrowdRenderer:
         crowd,
         camera,
         mode: str = "cache",
-        colour_mode: str = "plain",
+        colour_mode: str = "material",
         target=None,
         timed: bool = False,
         clear: bool = True,
@@ -487,6 +635,8 @@ class CrowdRenderer:
         # Every upload comes before the first draw of the frame: a software driver (llvmpipe)
         # waits for queued draws that may read a buffer before it lets the buffer change.
         self._crowd_changed(crowd)
+        variation = self._variation(crowd)
+        look_block = self._look_block(camera)
         # One plan per scene frame serves every redraw and viewport: bake it only once.
         bake = mode == "cache" and plan is not self._baked_plan and len(plan.bake_keys) > 0
         if bake:
@@ -501,7 +651,16 @@ class CrowdRenderer:
         # of the same frame (another viewport) uploads nothing.
         # The key holds the plan and the placements themselves: the id of a freed plan can come
         # back with the next one.
-        records_key = (plan, crowd.transforms, len(crowd), mode, colour_mode, visible, levels)
+        records_key = (
+            plan,
+            crowd.transforms,
+            len(crowd),
+            mode,
+            colour_mode,
+            visible,
+            levels,
+            self._variation_rows,
+        )
         if not _same(records_key, self._records_key):
             # Each group (blended or not, at one level) starts a block of its own: every draw
             # reads its records from index 0 of its block.
@@ -523,10 +682,12 @@ class CrowdRenderer:
             backend.clear(target, BACKGROUND)
         uniforms = {
             "u_view_projection": camera.view_projection,
-            "u_light": camera.light,
+            "u_colour_mode": COLOUR_MODES.index(colour_mode),
             "u_vertex_count": self.character.vertex_count,
         }
-        mesh = self._mesh()
+        shared_textures = {"u_images": self._images(), "u_variation": variation}
+        shared_blocks = {"u_look": look_block, "u_materials": self._materials()}
+        mesh = self._draw_mesh()
         if self.ground:
             self._issue(
                 self._program("ground"),
@@ -562,9 +723,9 @@ class CrowdRenderer:
                     "TRIS",
                     min(INSTANCE.per_block, count - i * INSTANCE.per_block),
                     target,
-                    textures,
+                    dict(shared_textures, **textures),
                     uniforms,
-                    blocks={"u_instances": self._instance_blocks[first_block + i]},
+                    blocks=dict(shared_blocks, u_instances=self._instance_blocks[first_block + i]),
                     level=level,
                 )
             first_block += -(-count // INSTANCE.per_block)
@@ -585,7 +746,7 @@ class CrowdRenderer:
         camera,
         size,
         mode="cache",
-        colour_mode="plain",
+        colour_mode="material",
         visible=None,
         levels=None,
     ):

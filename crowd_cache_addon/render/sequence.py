@@ -35,7 +35,7 @@ from ..core.visibility import Visibility, level_stats, needed_levels
 from . import BACKENDS
 from .cache_layout import DEFAULT_FORMAT
 from .camera import VIEWS, frame_crowd
-from .instances import COLOUR_MODES
+from .interface import COLOUR_MODES
 from .limits import check_cache
 from .png import write_png
 from .renderer import MODES, CrowdRenderer, reference_plan
@@ -203,7 +203,7 @@ def render_sequence(
     seed=0,
     fps=24.0,
     view="above",
-    colour="plain",
+    colour="material",
     stats_path=None,
     progress=sys.stderr,
     source="",

@@ -18,6 +18,7 @@ GLSL_TYPES = {
     "INT": "int",
     "UINT": "uint",
     "FLOAT": "float",
+    "VEC2": "vec2",
     "VEC3": "vec3",
     "VEC4": "vec4",
     "MAT4": "mat4",
@@ -46,7 +47,7 @@ def defines(program: Program) -> dict:
 
 
 def readers(program: Program) -> list[str]:
-    """The vertex stage's `<array>_record(i)` functions, one per uniform block."""
+    """The `<array>_record(i)` functions, one per uniform block (both stages read blocks)."""
     return [struct.reader(name) for name, struct in program.blocks]
 
 
@@ -61,8 +62,7 @@ def _declarations(program: Program, stage: str) -> list[str]:
         f"{{ uvec4 {name}[{struct.words}]; }};"
         for binding, (name, struct) in enumerate(program.blocks)
     ]
-    if stage == "vertex":
-        lines += readers(program)
+    lines += readers(program)
     lines += [f"uniform {GLSL_TYPES[kind]} {name};" for name, kind in program.uniforms]
     lines += [
         f"layout(binding = {binding}) uniform highp {SAMPLER_TYPES[kind]} {name};"

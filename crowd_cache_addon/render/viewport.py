@@ -73,7 +73,7 @@ def draw_plan(
     plan,
     crowd,
     mode: str = "cache",
-    colour_mode: str = "plain",
+    colour_mode: str = "material",
     camera: Camera | None = None,
     visible=None,
     levels=None,

@@ -22,8 +22,14 @@ from . import convert, props, sources, state
 from .sources import action_weights
 from .validate import crowd_problem
 
-# ui enum -> renderer
-VIEWPORT_COLOURS = {"ACTION": "action", "CACHE": "state", "PLAIN": "plain", "LOD": "lod"}
+VIEWPORT_COLOURS = {
+    "MATERIAL": "material",
+    "FLAT": "flat",
+    "ACTION": "action",
+    "CACHE": "state",
+    "PLAIN": "plain",
+    "LOD": "lod",
+}  # ui enum -> renderer
 
 
 def add_crowd(scene, character=None, name: str = "Crowd"):

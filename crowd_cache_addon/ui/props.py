@@ -47,6 +47,12 @@ PLANNERS = [
     ),
 ]
 COLOUR_MODES = [
+    (
+        "MATERIAL",
+        "Material",
+        "The character's materials and images, lit as Solid mode's Studio lighting",
+    ),
+    ("FLAT", "Flat", "The character's materials and images, unlit (as Flat lighting)"),
     ("ACTION", "By action", "One colour per action"),
     ("CACHE", "By cache state", "Blended agents in one colour, skinned agents in another"),
     ("PLAIN", "Plain", "One neutral colour"),
@@ -224,7 +230,7 @@ class CrowdCacheCrowd(bpy.types.PropertyGroup):
         description="Quality of the levels of detail: how many pixels of the view a level's "
         "surface may be away from the full mesh's (lower: finer levels, slower)",
     )
-    colour_mode: EnumProperty(name="Colour", items=COLOUR_MODES, default="ACTION")
+    colour_mode: EnumProperty(name="Colour", items=COLOUR_MODES, default="MATERIAL")
 
 
 class CrowdCacheSceneSettings(bpy.types.PropertyGroup):

@@ -26,11 +26,13 @@ from crowd_cache_addon.core.animation import DEFAULT_RATE  # noqa: E402
 from crowd_cache_addon.core.crowd import scatter  # noqa: E402
 from crowd_cache_addon.core.planner import Planner  # noqa: E402
 from crowd_cache_addon.core.skinning import skin_keyframe  # noqa: E402
+from crowd_cache_addon.core.variation import Palette  # noqa: E402
 from crowd_cache_addon.render import make_backend  # noqa: E402
 from crowd_cache_addon.render.cache_layout import FORMATS, decode_entries  # noqa: E402
 from crowd_cache_addon.render.camera import frame_crowd  # noqa: E402
 from crowd_cache_addon.render.renderer import CrowdRenderer, reference_plan  # noqa: E402
 
+ASSETS = ROOT.parent / "shared" / "assets"
 SIZE = (192, 160)
 PIXEL_TOLERANCE = 2  # of 255: rasterisation ties
 MOST_DIFFERING = 0.001  # share of pixels allowed beyond it
@@ -56,7 +58,28 @@ def crowd_pictures(backend) -> dict:
         "skin": skin,
         "blended": plan.stats.blended,
         "skinned": plan.stats.skinned,
+        **textured_pictures(backend),
     }
+
+
+def textured_pictures(backend) -> dict:
+    """A crowd of CesiumMan (its image) with a hue and value palette, in the material colour
+    mode, drawn in cache and skin mode, seen close enough that the texture shows."""
+    if not (ASSETS / "CesiumMan").is_dir():
+        return {}
+    character, library = api.load_character(str(ASSETS / "CesiumMan" / "CesiumMan.glb"))
+    crowd = scatter(library.table, 12, seed=5, spacing=0.8 * character.diagonal)
+    planner = Planner(library.table, 12)
+    renderer = CrowdRenderer(backend, character, library, 12)
+    renderer.set_variation([Palette(hue=0.3, value=0.2)], seed=4)
+    camera = frame_crowd(crowd.transforms, character.bounds(), SIZE[0] / SIZE[1], "eye")
+    for seconds in (0.0, 0.4):
+        states = crowd.states_at(library.table, seconds)
+        plan = planner.plan(states)
+        cache, _ = renderer.render(plan, crowd, camera, SIZE, mode="cache")
+    skin, _ = renderer.render(reference_plan(library, states, "skin"), crowd, camera, SIZE, "skin")
+    renderer.free()
+    return {"textured_cache": cache, "textured_skin": skin, "textured_blended": plan.stats.blended}
 
 
 def differing_share(a: np.ndarray, b: np.ndarray) -> float:
@@ -198,6 +221,15 @@ if __name__ != "__main__":
         assert coverage(pictures["skin"]) > 0.02, "the crowd should fill part of the picture"
         assert differing_share(pictures["cache"], pictures["skin"]) <= MOST_DIFFERING
 
+    def test_a_textured_varied_crowd_draws_the_same_in_cache_and_skin_mode(blender_pictures):
+        pictures = blender_pictures
+        if "textured_cache" not in pictures:
+            pytest.skip(f"no CesiumMan in {ASSETS}")
+        assert pictures["textured_blended"] > 0
+        assert coverage(pictures["textured_skin"]) > 0.02
+        share = differing_share(pictures["textured_cache"], pictures["textured_skin"])
+        assert share <= MOST_DIFFERING
+
     def test_after_everything_was_freed_the_backend_waits_and_draws_the_same(
         backend, blender_pictures
     ):
@@ -205,8 +237,9 @@ if __name__ != "__main__":
         # waiting for the GPU must not touch that one, and the backend must draw as before.
         backend.finish()
         again = crowd_pictures(backend)
-        for mode in ("cache", "skin"):
-            assert np.array_equal(again[mode], blender_pictures[mode]), mode
+        for mode in ("cache", "skin", "textured_cache"):
+            if mode in again:
+                assert np.array_equal(again[mode], blender_pictures[mode]), mode
 
     def test_blender_and_moderngl_backends_draw_the_same_picture(blender_pictures):
         with tempfile.TemporaryDirectory(prefix="crowd-cache-moderngl-") as folder:
@@ -221,9 +254,12 @@ if __name__ != "__main__":
             assert done.returncode == 0, done.stderr[-3000:]
             moderngl = dict(np.load(out))
         assert int(moderngl["blended"]) == blender_pictures["blended"]
-        for mode in ("cache", "skin"):
-            assert coverage(moderngl[mode]) > 0.02
-            assert differing_share(moderngl[mode], blender_pictures[mode]) <= MOST_DIFFERING, mode
+        assert set(moderngl) == set(blender_pictures)
+        for mode in ("cache", "skin", "textured_cache", "textured_skin"):
+            if mode in moderngl:
+                assert coverage(moderngl[mode]) > 0.02
+                share = differing_share(moderngl[mode], blender_pictures[mode])
+                assert share <= MOST_DIFFERING, mode
 
     @pytest.mark.parametrize(
         "reported, expected", [(256, 256), (1024, 1024), (0, 16384), (-2147483648, 16384)]

@@ -26,7 +26,7 @@ from crowd_cache_addon.render.renderer import CrowdRenderer, reference_plan
 SIZE = (128, 96)
 
 
-def render_mode(renderer, library, states, crowd, camera, size, mode, colour="plain"):
+def render_mode(renderer, library, states, crowd, camera, size, mode, colour="material"):
     return renderer.render(reference_plan(library, states, mode), crowd, camera, size, mode, colour)
 
 
@@ -200,7 +200,7 @@ def test_free_releases_and_draws_again(backend, synthetic):
 class CountingBackend:
     """The real backend, counting what the renderer asks it to create and upload."""
 
-    CREATES = ("program", "texture", "mesh", "target", "texture_target", "block")
+    CREATES = ("program", "texture", "image_texture", "mesh", "target", "texture_target", "block")
 
     def __init__(self, backend):
         self._backend = backend

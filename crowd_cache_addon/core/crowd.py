@@ -24,6 +24,8 @@ class Crowd:
     speed: np.ndarray  # (N,) float64 playback speed
     transforms: np.ndarray  # (N, 3, 4) float32
     ids: np.ndarray | None = None  # (N,) int64 point identities of followers (core/locomotion.py)
+    # (N, 3) linear colours from the points' crowd_colour attribute (NaN rows: none), or None
+    colours: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.action)

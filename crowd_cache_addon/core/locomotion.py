@@ -99,6 +99,7 @@ class Points:
     speed: np.ndarray | None = None  # (N,) playback speed where the speed is not matched
     scale: np.ndarray | None = None  # (N,) uniform scale
     yaw: np.ndarray | None = None  # (N,) heading before the point first moves (radians about Z)
+    colours: np.ndarray | None = None  # (N, 3) linear agent colour (`crowd_colour`)
 
     def __post_init__(self):
         self.ids = np.asarray(self.ids, dtype=np.int64)
@@ -397,7 +398,10 @@ class Followers:
         duration = self.durations[state.action]
         speed = state.rate * duration  # seconds of action per second (look-ahead extrapolates)
         offset = cycles * duration - speed * seconds
-        return Crowd(state.action, offset, speed, placement(positions, state.yaw, scale), state.ids)
+        colours = None if points.colours is None else points.colours[rows]
+        return Crowd(
+            state.action, offset, speed, placement(positions, state.yaw, scale), state.ids, colours
+        )
 
 
 # --- made-up point tracks: the demo's street and the bench ----------------------------------------

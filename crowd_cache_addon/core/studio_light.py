@@ -3,10 +3,10 @@
 A studio light is up to four lights fixed to the view (Workbench turns them with the camera:
 directions in view space, x right, y up, z towards the viewer) and an ambient colour. Each light
 has a diffuse and a specular colour and a "smooth" amount, which wraps its diffuse light round the
-surface and softens its highlight (shaders/lib_shading.glsl does what Workbench's world lighting
+surface and softens its highlight (shaders/lib_studio.glsl does what Workbench's world lighting
 does with them). DEFAULT is Blender's built-in "Default", the studio light a new scene's Solid
-mode uses; blender/studio.py reads any other from Blender's preferences, and tests/bpy checks
-DEFAULT against Blender's own. docs/rendering.md, "Materials".
+mode uses and the one the crowd lights with (tests/bpy/test_look.py checks it against Blender's
+own preferences). docs/rendering.md, "Materials".
 """
 
 from __future__ import annotations

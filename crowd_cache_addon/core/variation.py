@@ -4,7 +4,8 @@ Each material may have a `Palette`: a list of colours with weights, one of which
 material's base colour, and jitter ranges of hue, saturation and value applied after it. Every
 agent draws its own numbers from (seed, identity, material) alone (`hashed_uniform`), so an agent
 keeps its colours however the crowd is split into farm chunks and whatever other points come and
-go; a point's `crowd_colour` attribute replaces the palette's pick (docs/points.md).
+go; a point's `crowd_colour` attribute replaces the palette's pick, for every material that has a
+palette, even one that is otherwise empty (docs/points.md).
 
 What the draw programs get per (agent, material) is one 3x3 matrix in linear RGB, applied to the
 material's image colour (white without an image): value times saturation times hue about the grey
@@ -91,7 +92,8 @@ def _saturation(scale: np.ndarray) -> np.ndarray:
 def colour_transforms(bases, palettes, seed: int, ids, colours=None) -> np.ndarray:
     """(N, M, 3, 3) float32 matrix per agent and material: bases (M, 3) linear base colours,
     palettes (M,) Palette or None, ids (N,) agent identities, colours (N, 3) linear colours that
-    replace the palette's pick of every material that varies (NaN rows: no colour), or None."""
+    replace the palette's pick of every material that has a palette (NaN rows: no colour), or
+    None."""
     bases = np.asarray(bases, dtype=np.float64).reshape(-1, 3)
     ids = np.asarray(ids, dtype=np.int64)
     n, m = len(ids), len(bases)
@@ -101,7 +103,7 @@ def colour_transforms(bases, palettes, seed: int, ids, colours=None) -> np.ndarr
         colours = np.asarray(colours, dtype=np.float64).reshape(n, 3)
         given = np.isfinite(colours).all(axis=1)
     for material, (base, palette) in enumerate(zip(bases, palettes)):  # a loop over materials
-        if palette is None or not palette.varies:
+        if palette is None or not (palette.varies or given is not None):
             out[:, material] = np.diag(base)
             continue
         stream = STREAMS * material

@@ -193,6 +193,7 @@ class CrowdRenderer:
         self.seed = 0
         self._variation_key = None
         self._variation_rows = 1
+        self._variation_height = 0
 
     # -- resources, created on first use ------------------------------------------------------
 
@@ -323,33 +324,38 @@ class CrowdRenderer:
             self._variation_key = None
 
     def _variation(self, crowd):
-        """The colour variation texture: one 3x3 matrix per (row, material). Without a palette
-        (and no point colours) every agent shares row 0."""
-        colours = getattr(crowd, "colours", None)
+        """The colour variation texture: one 3x3 matrix per (row, material), a row per agent.
+        Without a palette that varies (and no point colours) every agent shares row 0. Made
+        again only when the agents' identities or colours change (by value: followers hand
+        over new arrays every frame)."""
+        colours = crowd.colours
         varies = colours is not None or any(p is not None and p.varies for p in self.palettes)
-        ids = crowd.ids if crowd.ids is not None else None
-        key = (varies, len(crowd) if varies else 0, ids, colours)
-        if self._variation_key is not None and _same(key, self._variation_key):
+        key = (varies, len(crowd) if varies else 0)
+        if varies:
+            ids = np.arange(len(crowd)) if crowd.ids is None else np.asarray(crowd.ids)
+            key += (ids.tobytes(), None if colours is None else np.asarray(colours).tobytes())
+        if self._variation_key is not None and key == self._variation_key:
             return self._resources["variation"]
         bases = [m.colour for m in self.character.materials]
         if varies:
-            identities = np.arange(len(crowd)) if ids is None else ids
-            matrices = colour_transforms(bases, self.palettes, self.seed, identities, colours)
+            matrices = colour_transforms(bases, self.palettes, self.seed, ids, colours)
         else:
             matrices = colour_transforms(bases, [None] * len(bases), 0, np.zeros(1))
-        rows = len(matrices)
         texels = matrices.reshape(-1, 3)  # matrix rows, in (row, material, k) order
+        assert VARIATION_TEXELS == matrices.shape[2]
         height = check_variation(
             len(texels), VARIATION_WIDTH, self.backend.max_texture_size, len(crowd)
         )
-        data = np.zeros((height * VARIATION_WIDTH, 4), dtype=np.float32)
-        data[: len(texels), :3] = texels
-        assert VARIATION_TEXELS == matrices.shape[2]
-        self.backend.free(self._resources.pop("variation", None))
-        self._resources["variation"] = self.backend.texture(
-            data.reshape(height, VARIATION_WIDTH, 4), "RGBA32F"
-        )
-        self._variation_key, self._variation_rows = key, rows
+        data = np.zeros((height, VARIATION_WIDTH, 4), dtype=np.float32)
+        data.reshape(-1, 4)[: len(texels), :3] = texels
+        old = self._resources.get("variation")
+        if old is not None and self._variation_height == height:
+            self._resources["variation"] = self.backend.update_texture(old, data)
+        else:
+            self.backend.free(self._resources.pop("variation", None))
+            self._resources["variation"] = self.backend.texture(data, "RGBA32F")
+        self._variation_key, self._variation_rows = key, len(matrices)
+        self._variation_height = height
         return self._resources["variation"]
 
     def _cache(self, name="cache", layout=None):

@@ -18,6 +18,7 @@ from ..blender.sampling import armature_actions
 from ..core import forecast
 from ..core.errors import CrowdCacheError
 from ..core.planner import Planner
+from ..core.variation import MAX_PALETTE_COLOURS, Palette
 from . import convert, props, sources, state
 from .sources import action_weights
 from .validate import crowd_problem
@@ -108,7 +109,59 @@ def new_viewport_renderer(crowd_settings, rt):
     """The crowd's renderer, owner of its GPU objects (made lazily on its first draw)."""
     from ..render import viewport
 
-    return viewport.new_renderer(rt.character, rt.library, int(crowd_settings.cache_size))
+    renderer = viewport.new_renderer(rt.character, rt.library, int(crowd_settings.cache_size))
+    # What the GPU changed (images drawn smaller than they are) shows with the character's own.
+    rt.character.warnings.extend(w for w in renderer.warnings if w not in rt.character.warnings)
+    return renderer
+
+
+def palettes(crowd_settings, character) -> list:
+    """A core.variation.Palette (or None) per material of the extracted character, from the
+    crowd's variations by material name."""
+    found = {item.name: item for item in crowd_settings.variations}
+    out = []
+    for material in character.materials:
+        item = found.get(material.name)
+        if item is None:
+            out.append(None)
+            continue
+        out.append(
+            Palette(
+                colours=tuple(tuple(c.colour) for c in item.colours),
+                weights=tuple(c.weight for c in item.colours),
+                hue=float(item.hue),
+                saturation=float(item.saturation),
+                value=float(item.value),
+            ).check(f"Crowd '{crowd_settings.name}', material '{material.name}'")
+        )
+    return out
+
+
+def add_variation(crowd_settings, material: str, colour: bool = False):
+    """The crowd's variation of `material` (made if it has none), with one more palette colour
+    when `colour` (at most MAX_PALETTE_COLOURS)."""
+    item = crowd_settings.variations.get(material)
+    if item is None:
+        item = crowd_settings.variations.add()
+        item.name = material
+    if colour:
+        if len(item.colours) >= MAX_PALETTE_COLOURS:
+            raise CrowdCacheError(
+                f"Material '{material}': at most {MAX_PALETTE_COLOURS} palette colours"
+            )
+        item.colours.add()
+    return item
+
+
+def remove_variation(crowd_settings, material: str, colour: int = -1):
+    """Remove one palette colour of `material`'s variation, or (colour -1) the variation."""
+    index = crowd_settings.variations.find(material)
+    if index < 0:
+        return
+    if colour < 0:
+        crowd_settings.variations.remove(index)
+    elif colour < len(crowd_settings.variations[index].colours):
+        crowd_settings.variations[index].colours.remove(colour)
 
 
 def drawing_size() -> tuple[int, int] | None:
@@ -122,6 +175,8 @@ def render_plan(crowd_settings, rt, plan, crowd, camera=None, visible=None, leve
     """Draw one planned frame into the bound framebuffer (camera None: the current 3D view's);
     `visible`: the agents to draw (None: all); `levels`: each one's level of detail."""
     from ..render import viewport
+
+    rt.renderer.set_variation(palettes(crowd_settings, rt.character), int(crowd_settings.seed))
 
     reason = viewport.draw_plan(
         rt.renderer,

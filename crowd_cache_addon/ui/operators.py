@@ -10,7 +10,7 @@ import os
 import time
 
 import bpy
-from bpy.props import BoolProperty, StringProperty
+from bpy.props import BoolProperty, IntProperty, StringProperty
 
 from ..core.errors import CrowdCacheError
 from . import crowds, handlers, props, shot, state
@@ -120,6 +120,38 @@ class CROWD_CACHE_OT_remove_action(_CrowdOperator, bpy.types.Operator):
         )
         crowd_settings.active_action = max(0, crowd_settings.active_action - 1)
         return {"FINISHED"}
+
+
+class CROWD_CACHE_OT_add_variation(_CrowdOperator, bpy.types.Operator):
+    """Vary this material's colour between agents (or add a palette colour)"""
+
+    bl_idname = "crowd_cache.add_variation"
+    bl_label = "Add Variation"
+    bl_options = {"REGISTER", "UNDO"}
+
+    material: StringProperty(name="Material")
+    colour: BoolProperty(name="Add a Colour", default=False)
+
+    def execute(self, context):
+        ok, _ = call_api(self, crowds.add_variation, _active(context), self.material, self.colour)
+        return {"FINISHED"} if ok else {"CANCELLED"}
+
+
+class CROWD_CACHE_OT_remove_variation(_CrowdOperator, bpy.types.Operator):
+    """Remove this palette colour (or the material's whole variation)"""
+
+    bl_idname = "crowd_cache.remove_variation"
+    bl_label = "Remove Variation"
+    bl_options = {"REGISTER", "UNDO"}
+
+    material: StringProperty(name="Material")
+    colour: IntProperty(name="Colour", default=-1, min=-1)
+
+    def execute(self, context):
+        ok, _ = call_api(
+            self, crowds.remove_variation, _active(context), self.material, self.colour
+        )
+        return {"FINISHED"} if ok else {"CANCELLED"}
 
 
 class CROWD_CACHE_OT_rebuild(_CrowdOperator, bpy.types.Operator):
@@ -340,6 +372,8 @@ CLASSES = (
     CROWD_CACHE_OT_remove_crowd,
     CROWD_CACHE_OT_add_action,
     CROWD_CACHE_OT_remove_action,
+    CROWD_CACHE_OT_add_variation,
+    CROWD_CACHE_OT_remove_variation,
     CROWD_CACHE_OT_rebuild,
     CROWD_CACHE_OT_clear_cache,
     CROWD_CACHE_OT_export_texture,

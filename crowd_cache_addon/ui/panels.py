@@ -197,6 +197,45 @@ class CROWD_CACHE_PT_cache(_CrowdSubPanel, bpy.types.Panel):
         layout.prop(crowd_settings, "colour_mode")
 
 
+class CROWD_CACHE_PT_variation(_CrowdSubPanel, bpy.types.Panel):
+    bl_label = "Colour Variation"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @_safe_draw
+    def draw(self, context):
+        layout = self.layout
+        crowd_settings = props.active_crowd(context.scene)
+        rt = state.peek(context.scene, crowd_settings)
+        if rt is None or rt.character is None:
+            layout.label(text="The character's materials show once it is extracted")
+            return
+        layout.label(text="Each agent's pick follows the crowd's Seed")
+        for material in rt.character.materials:
+            box = layout.box()
+            item = crowd_settings.variations.get(material.name)
+            row = box.row(align=True)
+            row.label(text=material.name, icon="MATERIAL")
+            if item is None:
+                row.operator(
+                    "crowd_cache.add_variation", text="Vary", icon="ADD"
+                ).material = material.name
+                continue
+            remove = row.operator("crowd_cache.remove_variation", text="", icon="X")
+            remove.material, remove.colour = material.name, -1
+            for i, colour in enumerate(item.colours):
+                line = box.row(align=True)
+                line.prop(colour, "colour", text="")
+                line.prop(colour, "weight")
+                gone = line.operator("crowd_cache.remove_variation", text="", icon="REMOVE")
+                gone.material, gone.colour = material.name, i
+            add = box.operator("crowd_cache.add_variation", text="Add Colour", icon="ADD")
+            add.material, add.colour = material.name, True
+            column = box.column(align=True)
+            column.prop(item, "hue")
+            column.prop(item, "saturation")
+            column.prop(item, "value")
+
+
 class CROWD_CACHE_PT_stats(_CrowdSubPanel, bpy.types.Panel):
     bl_label = "Statistics"
 
@@ -259,6 +298,7 @@ CLASSES = (
     CROWD_CACHE_PT_character,
     CROWD_CACHE_PT_agents,
     CROWD_CACHE_PT_cache,
+    CROWD_CACHE_PT_variation,
     CROWD_CACHE_PT_stats,
     CROWD_CACHE_PT_tools,
 )

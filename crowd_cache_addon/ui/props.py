@@ -15,6 +15,7 @@ from bpy.props import (
     CollectionProperty,
     EnumProperty,
     FloatProperty,
+    FloatVectorProperty,
     IntProperty,
     PointerProperty,
     StringProperty,
@@ -115,6 +116,55 @@ class CrowdCacheAction(bpy.types.PropertyGroup):
     )
     speed_min: FloatProperty(name="From", default=0.0, min=0.0, soft_max=10.0, unit="VELOCITY")
     speed_max: FloatProperty(name="To", default=100.0, min=0.0, soft_max=10.0, unit="VELOCITY")
+
+
+class CrowdCachePaletteColour(bpy.types.PropertyGroup):
+    colour: FloatVectorProperty(
+        name="Colour",
+        subtype="COLOR",
+        size=3,
+        min=0.0,
+        soft_max=1.0,
+        default=(0.8, 0.8, 0.8),
+        description="A base colour agents may take in place of the material's own",
+    )
+    weight: FloatProperty(
+        name="Weight",
+        default=1.0,
+        min=0.0,
+        soft_max=10.0,
+        description="Relative share of agents given this colour",
+    )
+
+
+class CrowdCacheVariation(bpy.types.PropertyGroup):
+    """How one material's colour varies between agents (its name is the material's)."""
+
+    colours: CollectionProperty(type=CrowdCachePaletteColour)
+    hue: FloatProperty(
+        name="Hue",
+        default=0.0,
+        min=0.0,
+        max=0.5,
+        subtype="FACTOR",
+        description="Each agent's hue turns by up to this share of a full turn either way",
+    )
+    saturation: FloatProperty(
+        name="Saturation",
+        default=0.0,
+        min=0.0,
+        max=1.0,
+        subtype="FACTOR",
+        description="Each agent's saturation is scaled by up to 1 +- this",
+    )
+    value: FloatProperty(
+        name="Value",
+        default=0.0,
+        min=0.0,
+        max=1.0,
+        subtype="FACTOR",
+        description="Each agent's brightness is scaled by up to 1 +- this",
+    )
 
 
 class CrowdCacheCrowd(bpy.types.PropertyGroup):
@@ -231,6 +281,9 @@ class CrowdCacheCrowd(bpy.types.PropertyGroup):
         "surface may be away from the full mesh's (lower: finer levels, slower)",
     )
     colour_mode: EnumProperty(name="Colour", items=COLOUR_MODES, default="MATERIAL")
+    # Palettes by material name; each agent picks its colours from the crowd's seed and its own
+    # identity (core/variation.py), so farm chunks and redraws agree.
+    variations: CollectionProperty(type=CrowdCacheVariation)
 
 
 class CrowdCacheSceneSettings(bpy.types.PropertyGroup):
@@ -238,7 +291,13 @@ class CrowdCacheSceneSettings(bpy.types.PropertyGroup):
     active_index: IntProperty(name="Active Crowd", default=0, min=0)
 
 
-CLASSES = (CrowdCacheAction, CrowdCacheCrowd, CrowdCacheSceneSettings)
+CLASSES = (
+    CrowdCacheAction,
+    CrowdCachePaletteColour,
+    CrowdCacheVariation,
+    CrowdCacheCrowd,
+    CrowdCacheSceneSettings,
+)
 # (owner type, attribute, property factory): attached after CLASSES are registered.
 POINTERS = (
     (bpy.types.Scene, "crowd_cache", lambda: PointerProperty(type=CrowdCacheSceneSettings)),

@@ -4,7 +4,8 @@ Point attributes (all optional, on the point domain): crowd_action (int, index i
 action list, taken modulo its length), crowd_offset (float, seconds), crowd_speed (float),
 crowd_scale (float), rotation (quaternion, or a float vector read as XYZ Euler radians), id (int,
 the point's identity from frame to frame; else its index), velocity (float vector, object space
-units per second). A point without an attribute gets a random value seeded by the crowd's seed and
+units per second), crowd_colour (colour or float vector: the agent's colour, in place of its
+palette's pick). A point without an attribute gets a random value seeded by the crowd's seed and
 the point's identity (core/locomotion.hashed_uniform). Everything is read with foreach_get into
 numpy: no Python loop over points.
 
@@ -74,6 +75,7 @@ def evaluated_point_count(obj, depsgraph) -> int:
 
 _SCALARS = {"FLOAT", "INT", "INT8"}
 _ROTATIONS = {"QUATERNION", "FLOAT_VECTOR"}
+_COLOURS = {"FLOAT_COLOR", "BYTE_COLOR", "FLOAT_VECTOR"}
 
 
 def _point_attribute(geometry, name, types, n):
@@ -86,14 +88,29 @@ def _point_attribute(geometry, name, types, n):
         or len(attribute.data) != n
     ):
         return None, None
-    field = "vector" if attribute.data_type == "FLOAT_VECTOR" else "value"
-    size = {"FLOAT_VECTOR": 3, "QUATERNION": 4}.get(attribute.data_type, 1)
-    dtype = (
-        np.float32 if attribute.data_type in {"FLOAT", "FLOAT_VECTOR", "QUATERNION"} else np.int32
+    field = {"FLOAT_VECTOR": "vector", "FLOAT_COLOR": "color", "BYTE_COLOR": "color"}.get(
+        attribute.data_type, "value"
     )
+    size = {"FLOAT_VECTOR": 3, "QUATERNION": 4, "FLOAT_COLOR": 4, "BYTE_COLOR": 4}.get(
+        attribute.data_type, 1
+    )
+    floats = {"FLOAT", "FLOAT_VECTOR", "QUATERNION", "FLOAT_COLOR", "BYTE_COLOR"}
+    dtype = np.float32 if attribute.data_type in floats else np.int32
     values = np.empty(n * size, dtype=dtype)
     attribute.data.foreach_get(field, values)
     return (values.reshape(n, size) if size > 1 else values), attribute.data_type
+
+
+def _colours(geometry, n) -> np.ndarray | None:
+    """(N, 3) linear colours of the crowd_colour attribute (a colour, byte colour or vector;
+    Blender hands colours over in linear light), or None without one. A non-finite or negative
+    colour means none: that agent keeps its palette's pick (docs/points.md)."""
+    values = _point_attribute(geometry, "crowd_colour", _COLOURS, n)[0]
+    if values is None:
+        return None
+    colours = values[:, :3].astype(np.float64)
+    colours[~(np.isfinite(colours).all(axis=1) & (colours >= 0).all(axis=1))] = np.nan
+    return colours
 
 
 def _rotation_matrices(values, data_type) -> np.ndarray:
@@ -164,6 +181,7 @@ def read_points(evaluated) -> tuple[locomotion.Points, np.ndarray]:
         speed=scalar("crowd_speed"),
         scale=(np.ones(n) if scale is None else scale) * world_scale,
         yaw=_yaw(rotation, world) if values is not None else None,
+        colours=_colours(geometry, n),
     )
     finite = np.isfinite(placed).all(axis=1)
     for values in (points.offset, points.speed, points.scale, points.yaw):
@@ -207,6 +225,7 @@ def points_crowd(crowd_settings, table, obj, depsgraph) -> Crowd:
         np.asarray(speed, np.float64),
         transforms.astype(np.float32),
         points.ids,
+        points.colours,
     )
 
 

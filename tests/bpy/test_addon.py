@@ -61,14 +61,14 @@ def test_register_and_unregister_twice_are_harmless():
     crowd_cache_addon.register()
     counts, debug = registered_counts()
     assert counts == {
-        "class": 21,
+        "class": 26,
         "property": 1,
         "app_handler": 6,
         "draw_handler": 1,
         "menu": 1,
         "timer": 0,
     }
-    assert debug["classes_in_blender"] == 21 and debug["app_handlers_in_blender"] == 6
+    assert debug["classes_in_blender"] == 26 and debug["app_handlers_in_blender"] == 6
     assert debug["menu_entries_in_blender"] == 1
     assert hasattr(bpy.types, "CROWD_CACHE_PT_main") and debug["scene_property"]
     crowd_cache_addon.unregister()
@@ -497,7 +497,7 @@ class RecordingLayout:
     def _child(self, *_args, **_kwargs):
         return RecordingLayout(self.lines)
 
-    row = column = split = _child
+    row = column = split = box = _child
 
     def label(self, text="", icon="NONE"):
         self.lines.append(("label", text, icon))

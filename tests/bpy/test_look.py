@@ -17,9 +17,10 @@ import crowd_cache_addon
 from crowd_cache_addon.blender import camera as blender_camera
 from crowd_cache_addon.blender import sources as blender_sources
 from crowd_cache_addon.blender.workbench import NOTHING, SetRender
+from crowd_cache_addon.core import studio_light
 from crowd_cache_addon.render.camera import Camera
 from crowd_cache_addon.render.shot import CrowdLayer
-from crowd_cache_addon.ui import crowds, draw_handler
+from crowd_cache_addon.ui import crowds, draw_handler, state
 
 SIZE = (400, 500)
 KEYFRAME = 3  # the agent stands exactly on this keyframe of its first action at frame 1
@@ -163,3 +164,105 @@ def test_material_crowd_matches_workbench_studio_lighting(addon, name):
     differences, _ = compared(scene, crowd_settings, box, "STUDIO", "MATERIAL", 0.36, 0.6)
     assert share_over(differences, 32) <= 0.01, name
     assert np.median(differences) <= 4, name
+
+
+def test_the_default_studio_light_is_blenders_own():
+    light = next(s for s in bpy.context.preferences.studio_lights if s.name == "Default")
+    ours = studio_light.DEFAULT
+    assert light.type == "STUDIO" and np.allclose(light.light_ambient, ours.ambient)
+    used = [solid for solid in light.solid_lights if solid.use]
+    assert len(used) == len(ours.lights)
+    for theirs, mine in zip(used, ours.lights):
+        assert np.allclose(theirs.direction, mine.direction, atol=1e-6)
+        assert np.isclose(theirs.smooth, mine.smooth, atol=1e-6)
+        assert np.allclose(theirs.diffuse_color, mine.diffuse, atol=1e-6)
+        assert np.allclose(theirs.specular_color, mine.specular, atol=1e-6)
+
+
+def crowd_picture(scene, crowd_settings, frame, fresh=False):
+    """The crowd as the viewport's draw function draws it at `frame` through the scene camera;
+    fresh: from a renderer and planner made anew (as a farm chunk that starts there)."""
+    if fresh:
+        state.runtime(scene, crowd_settings).free_gpu()
+    scene.frame_set(frame)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    view, projection = blender_camera.camera_matrices(scene, scene.camera, depsgraph)
+    layer = CrowdLayer(*VARIATION_SIZE)
+    try:
+        drawn, _ = layer.draw(
+            lambda: draw_handler.draw_crowds(bpy.context, Camera(view, projection))
+        )
+    finally:
+        layer.free()
+    return drawn
+
+
+VARIATION_SIZE = (160, 120)
+
+
+@pytest.fixture
+def robot_crowd(addon):
+    """A scattered crowd of RobotExpressive seen from a camera above and in front."""
+    scene = blender_sources.open_source(str(asset("RobotExpressive")))
+    armature = next(o for o in scene.objects if o.type == "ARMATURE")
+    for obj in scene.objects:
+        obj.hide_render = True
+    crowd_settings = crowds.add_crowd(scene, armature, "variation")
+    crowd_settings.agent_count, crowd_settings.area, crowd_settings.seed = 16, 14.0, 2
+    runtime = crowds.rebuild_crowd(scene, crowd_settings)
+    camera = bpy.data.objects.new("Above", bpy.data.cameras.new("Above"))
+    scene.collection.objects.link(camera)
+    camera.location, camera.rotation_euler = (0.0, -16.0, 12.0), (np.radians(55.0), 0.0, 0.0)
+    scene.camera = camera
+    scene.render.resolution_x, scene.render.resolution_y = VARIATION_SIZE
+    scene.render.resolution_percentage = 100
+    return scene, crowd_settings, runtime
+
+
+def differing(a, b, threshold=2):
+    return float((np.abs(a.astype(int) - b.astype(int)).max(axis=2) > threshold).mean())
+
+
+def test_a_palette_set_in_the_panel_varies_the_agents_and_every_chunk_agrees(robot_crowd):
+    scene, crowd_settings, runtime = robot_crowd
+    plain = crowd_picture(scene, crowd_settings, 3)
+    assert (plain[..., 3] > 0).mean() > 0.02
+    main = runtime.character.materials[0].name
+    crowds.add_variation(crowd_settings, main, colour=True).colours[0].colour = (0.1, 0.2, 0.9)
+    item = crowds.add_variation(crowd_settings, main, colour=True)
+    item.colours[1].colour, item.colours[1].weight = (0.9, 0.1, 0.1), 2.0
+    item.hue, item.value = 0.05, 0.2
+    varied = crowd_picture(scene, crowd_settings, 3)
+    assert differing(varied, plain, 16) > 0.01  # the agents changed colour
+    blue = varied[..., 2].astype(int) - varied[..., 0].astype(int) > 40
+    red = varied[..., 0].astype(int) - varied[..., 2].astype(int) > 40
+    assert blue.any() and red.any()  # both palette colours were picked
+    # A farm chunk that starts at frame 5 draws it as the render that came from frame 3 does.
+    for frame in (4, 5):
+        stepped = crowd_picture(scene, crowd_settings, frame)
+    fresh = crowd_picture(scene, crowd_settings, 5, fresh=True)
+    assert differing(stepped, fresh) <= 0.001
+    crowds.remove_variation(crowd_settings, main)
+    again = crowd_picture(scene, crowd_settings, 3)
+    assert differing(again, plain) <= 0.001
+
+
+def test_a_points_crowd_colour_attribute_sets_the_agents_colour(robot_crowd):
+    scene, crowd_settings, runtime = robot_crowd
+    mesh = bpy.data.meshes.new("Spots")
+    mesh.vertices.add(2)
+    mesh.vertices.foreach_set("co", [-2.0, 0.0, 0.0, 2.0, 0.0, 0.0])
+    colour = mesh.attributes.new("crowd_colour", "FLOAT_COLOR", "POINT")
+    colour.data.foreach_set("color", [0.0, 0.0, 1.0, 1.0, np.nan, 0.0, 0.0, 1.0])
+    spots = bpy.data.objects.new("Spots", mesh)
+    scene.collection.objects.link(spots)
+    crowd_settings.source, crowd_settings.point_object = "POINTS", spots
+    crowd_settings.follow_points = False
+    main = runtime.character.materials[0]
+    before = crowd_picture(scene, crowd_settings, 1)
+    crowds.add_variation(crowd_settings, main.name)  # an empty palette: only the attribute
+    after = crowd_picture(scene, crowd_settings, 1)
+    half = VARIATION_SIZE[0] // 2
+    blue = after[..., 2].astype(int) - after[..., 0].astype(int) > 60
+    assert blue[:, :half].sum() > 20 and blue[:, half:].sum() == 0  # the NaN keeps its own
+    assert differing(after[:, half:], before[:, half:]) <= 0.001

@@ -6,7 +6,8 @@
 (examples/shot/build_plaza.py), copied from its output folder.
 
 Each picture is made the way a user gets it: the add-on is registered from the source tree, a
-crowd of the demo character is set up with crowds.add_crowd / crowds.rebuild_crowd, and the crowd is
+crowd of the demo character (or of a shared character, ../shared/assets, imported as a user
+would) is set up with crowds.add_crowd / crowds.rebuild_crowd, and the crowd is
 drawn by ui.draw_handler.draw_crowds, the function the SpaceView3D draw handler calls, into an
 offscreen framebuffer where a ground (standing in for the user's scene) was drawn first.
 Nothing is saved but the PNGs.
@@ -32,6 +33,7 @@ import numpy as np  # noqa: E402
 
 import crowd_cache_addon  # noqa: E402
 from crowd_cache_addon.blender import example_path  # noqa: E402
+from crowd_cache_addon.blender import sources as blender_sources  # noqa: E402
 from crowd_cache_addon.blender.demo_character import DEMO_ACTIONS, build_demo  # noqa: E402
 from crowd_cache_addon.core import files, locomotion  # noqa: E402
 from crowd_cache_addon.render import viewport  # noqa: E402
@@ -53,6 +55,49 @@ PICTURES = {
     # agents on the points of docs/points.md's Geometry Nodes path (area: unused)
     "crowd_path": (120, 0.0, "path", "ACTION", 64, 96, "walking along a Geometry Nodes path"),
 }
+ASSETS = ROOT.parent / "shared" / "assets"
+# Crowds of the shared characters in their own materials: name: (file, agents, area, view,
+# variation, caption). A variation is (material name, palette colours (linear), hue, value) or
+# None. RobotExpressive plays the clips a crowd of bystanders would (not Death or Sitting).
+ROBOT_ACTIONS = ("Idle", "Walking", "Running", "Dance", "Wave", "Yes", "No", "ThumbsUp")
+CHARACTER_PICTURES = {
+    "crowd_cesium": ("CesiumMan/CesiumMan.glb", 196, 18.0, "eye", None, "CesiumMan, textured"),
+    "crowd_cesium_varied": (
+        "CesiumMan/CesiumMan.glb",
+        196,
+        18.0,
+        "eye",
+        (
+            "Cesium_Man-effect",
+            ((0.85, 0.82, 0.75), (0.55, 0.18, 0.12), (0.16, 0.28, 0.55), (0.25, 0.42, 0.2)),
+            0.04,
+            0.25,
+        ),
+        "CesiumMan, textured, with a palette of four colours and hue and value jitter",
+    ),
+    "crowd_robot": (
+        "RobotExpressive/RobotExpressive.glb",
+        144,
+        45.0,
+        "above",
+        None,
+        "RobotExpressive",
+    ),
+    "crowd_robot_varied": (
+        "RobotExpressive/RobotExpressive.glb",
+        144,
+        45.0,
+        "above",
+        (
+            "Main",
+            ((0.59, 0.29, 0.04), (0.05, 0.25, 0.6), (0.6, 0.05, 0.05), (0.1, 0.4, 0.1)),
+            0.03,
+            0.2,
+        ),
+        "RobotExpressive, its Main material varied",
+    ),
+}
+CHARACTER_FRAME = 30
 
 _GROUND_VERTEX = """
 void main()
@@ -120,17 +165,34 @@ def draw_ground(camera, centre, radius, floor_z):
     gpu.state.depth_mask_set(False)
 
 
-def set_up(agents, area, colour_mode, cache_size, path=False):
-    """A fresh empty file with the demo character and one crowd playing all its actions; with
-    `path`, the crowd follows the points of blender/example_path.py, idling, walking or running
-    by their speed."""
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    character = build_demo(scene, name="Extra")
-    crowd_settings = crowds.add_crowd(scene, character, "Crowd")
-    crowd_settings.actions.clear()
-    for name in DEMO_ACTIONS:
-        crowd_settings.actions.add().action = bpy.data.actions[name]
+def set_up(agents, area, colour_mode, cache_size, path=False, source=None, variation=None):
+    """A fresh empty file with the demo character (or the file `source` imported) and one crowd
+    playing all its actions; with `path`, the crowd follows the points of
+    blender/example_path.py, idling, walking or running by their speed; `variation` as in
+    CHARACTER_PICTURES."""
+    if source is None:
+        bpy.ops.wm.read_homefile(use_empty=True)
+        scene = bpy.context.scene
+        character = build_demo(scene, name="Extra")
+        crowd_settings = crowds.add_crowd(scene, character, "Crowd")
+        crowd_settings.actions.clear()
+        for name in DEMO_ACTIONS:
+            crowd_settings.actions.add().action = bpy.data.actions[name]
+    else:
+        scene = blender_sources.open_source(str(source))
+        character = next(o for o in scene.objects if o.type == "ARMATURE")
+        crowd_settings = crowds.add_crowd(scene, character, "Crowd")
+        kept = [i for i, a in enumerate(crowd_settings.actions) if a.action.name in ROBOT_ACTIONS]
+        if kept:  # RobotExpressive: only the bystanders' clips
+            for i in reversed(range(len(crowd_settings.actions))):
+                if i not in kept:
+                    crowd_settings.actions.remove(i)
+    if variation is not None:
+        material, colours, hue, value = variation
+        for colour in colours:
+            crowds.add_variation(crowd_settings, material, colour=True).colours[-1].colour = colour
+        item = crowds.add_variation(crowd_settings, material)
+        item.hue, item.value = hue, value
     crowd_settings.agent_count, crowd_settings.area, crowd_settings.seed = agents, area, 3
     crowd_settings.speed_randomness, crowd_settings.colour_mode, crowd_settings.cache_size = (
         0.15,
@@ -172,10 +234,14 @@ def eye_level_camera(placements, bounds, aspect):
     return Camera(look_at(eye, target), perspective(48.0, aspect, 0.05 * height, 60.0 * height))
 
 
-def picture(agents, area, view, colour_mode, cache_size, frame) -> tuple[np.ndarray, dict]:
+def picture(
+    agents, area, view, colour_mode, cache_size, frame, source=None, variation=None
+) -> tuple[np.ndarray, dict]:
     import gpu
 
-    scene, crowd_settings = set_up(agents, area, colour_mode, cache_size, path=view == "path")
+    scene, crowd_settings = set_up(
+        agents, area, colour_mode, cache_size, view == "path", source, variation
+    )
     rt = state.runtime(scene, crowd_settings)
     placements = draw_handler.crowd_for_frame(bpy.context, crowd_settings, rt).transforms
     lo, hi = rt.character.bounds()
@@ -239,20 +305,32 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(ROOT / "docs" / "images"))
     parser.add_argument(
-        "--only", nargs="*", choices=sorted([*PICTURES, "playblast"]), help="render only these"
+        "--only",
+        nargs="*",
+        choices=sorted([*PICTURES, *CHARACTER_PICTURES, "playblast"]),
+        help="render only these",
     )
     args = parser.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     crowd_cache_addon.register()
     try:
         viewport.blender_backend()  # Blender's GPU, initialised headless (render/headless_gpu.py)
-        for name in args.only or [*PICTURES, "playblast"]:
+        for name in args.only or [*PICTURES, *CHARACTER_PICTURES, "playblast"]:
             if name == "playblast":
                 path = playblast_picture(args.out)
                 print(f"{path}: a frame of the plaza example shot, written by Playblast")
                 continue
-            *settings, caption = PICTURES[name]
-            image, stats = picture(*settings)
+            if name in CHARACTER_PICTURES:
+                source, agents, area, view, variation, caption = CHARACTER_PICTURES[name]
+                if not (ASSETS / source).exists():
+                    print(f"{name}: skipped, {ASSETS / source} is absent")
+                    continue
+                image, stats = picture(
+                    agents, area, view, "MATERIAL", 64, CHARACTER_FRAME, ASSETS / source, variation
+                )
+            else:
+                *settings, caption = PICTURES[name]
+                image, stats = picture(*settings)
             path = os.path.join(args.out, f"{name}.png")
             write_png(path, image)
             print(

@@ -44,6 +44,8 @@ def run(args) -> int:
         mode="cache",
         resolution=parse_resolution(args.resolution),
         view=args.view,
+        # The demo character has no materials: a tint per agent tells its agents apart.
+        colour="plain",
         progress=sys.stderr,
     )
     frames = stats["per_frame"]

@@ -223,6 +223,8 @@ def render_sequence(
     renderer = CrowdRenderer(
         backend, character, library, cache_size, ground=True, cache_format=cache_format
     )
+    for warning in renderer.warnings if progress is not None else ():
+        progress.write(f"warning: {warning}\n")
     width, height = resolution
     crowd_at = crowd_at or walkers_for(character, library, agents, seed, fps)
     # The camera frames the crowd at time 0, so that every chunk of a shot gets the same one.
@@ -320,7 +322,12 @@ def render_sequence(
             "vertices": character.vertex_count,
             "triangles": int(len(character.triangles)),
             "bones": character.bone_count,
+            "draw_vertices": character.draw_vertices.count,
+            "materials": len(character.materials),
+            "images": len(character.images),
         },
+        "warnings": list(renderer.warnings),  # what the GPU changed: an image drawn smaller
+        "colour": colour,
         "agents": len(start_transforms),
         "frames": list(frames),
         "fps": fps,

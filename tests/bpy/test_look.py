@@ -129,13 +129,15 @@ def share_over(differences, threshold):
 # (CesiumMan's torso, its 1024-texel image magnified) both take one bilinear sample of the
 # image: at most 1% of the pixels may differ by more than 8/255 (the stripes' edges change by
 # about 200/255 across one texel, so a UV interpolated a hundredth of a texel apart shows
-# there). The whole figure minifies the image: ours filters it trilinearly with 2x anisotropy
-# (shaders/lib_material.glsl, as Blender's default preferences set), while Workbench on this
-# driver (llvmpipe) shows it about as sharp as level 0, so the stripes' edges differ by more
-# and the bound is looser (measured 9.5% of pixels over 8/255, 3% over 32/255).
+# there; measured 0.46%, and 1.0% with 0.36 of the height in the picture, where the sides of
+# the torso, seen at a grazing angle, are minified along one axis). The whole figure minifies
+# the image: ours filters it trilinearly with 2x anisotropy (shaders/lib_material.glsl, as
+# Blender's default preferences set), while Workbench on this driver (llvmpipe) shows it about
+# as sharp as level 0, so the stripes' edges differ by more and the bound is looser (measured
+# 8.2% of pixels over 8/255, 2.6% over 32/255).
 FLAT_CASES = [
     # character, share of its height seen, centred how far up, ((threshold, most share), ...)
-    ("CesiumMan", 0.36, 0.6, ((8, 0.01),)),
+    ("CesiumMan", 0.25, 0.6, ((8, 0.01),)),
     ("CesiumMan", 1.1, 0.5, ((8, 0.12), (32, 0.04))),
     ("RobotExpressive", 1.1, 0.5, ((8, 0.01),)),  # colours without images: all but exact
 ]

@@ -92,3 +92,19 @@ def test_what_no_gpu_decides_comes_from_what_does():
     # Blender's own frame range, and an fps that keeps frame / fps finite over it.
     low, high = limits.FRAME_RANGE
     assert (low, high) == (-1048574, 1048574) and high / limits.FPS_RANGE[0] < 1e10
+
+
+def test_images_over_the_texture_size_are_drawn_smaller_with_both_sizes_quoted():
+    from crowd_cache_addon.core.character import Image
+
+    big = Image("skin", np.zeros((1024, 1000, 4), np.uint8))  # 1,024 x 1,024 as a power of two
+    small = Image("eyes", np.zeros((64, 64, 4), np.uint8))
+    layout, warning = gpu_limits.check_images([big, small], max_size=4096)
+    assert (layout.width, layout.height) == (1024, 1024) and warning is None
+    layout, warning = gpu_limits.check_images([big, small], max_size=1024)
+    assert max(layout.size) <= 1024 and (layout.width, layout.height) == (512, 512)
+    assert "'skin'" in warning and "1024x1024" in warning and "1024" in warning
+    assert "512x512" in warning
+    assert gpu_limits.check_images([], max_size=1024) == (None, None)
+    with pytest.raises(LimitError, match=r"3 images .* 2\b"):
+        gpu_limits.check_images([big, small, small], max_size=4096, max_layers=2)

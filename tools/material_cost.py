@@ -114,30 +114,26 @@ print(json.dumps({"vertices": character.vertex_count, "draw_vertices": draw}))
 """
 
 
-def welded(source: str) -> dict:
+def _run(script: str, *args) -> dict:
+    """The last JSON line `script` prints, run in a process of its own in this checkout."""
     done = subprocess.run(
-        [sys.executable, "-c", WELDED, str(ROOT), source],
+        [sys.executable, "-c", script, str(ROOT), *map(str, args)],
         cwd=ROOT,
         capture_output=True,
         text=True,
         check=False,
     )
     if done.returncode != 0:
-        raise SystemExit(f"{source} (welded): {done.stderr.strip().splitlines()[-1]}")
+        raise SystemExit(f"{args[0]}: {done.stderr.strip().splitlines()[-1]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def welded(source: str) -> dict:
+    return _run(WELDED, source)
 
 
 def measure(source: str, agents: int, frames: int) -> dict:
-    done = subprocess.run(
-        [sys.executable, "-c", MEASURE, str(ROOT), source, str(agents), str(frames)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    if done.returncode != 0:
-        raise SystemExit(f"{source}: {done.stderr.strip().splitlines()[-1]}")
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    return _run(MEASURE, source, agents, frames)
 
 
 def kib(n: int) -> str:

@@ -72,6 +72,20 @@ def posed_copy(name):
     return scene, crowd_settings, (corners.min(axis=0), corners.max(axis=0))
 
 
+def viewport_drawing(scene, camera, size) -> np.ndarray:
+    """(height, width, 4) what the viewport's draw function draws through `camera` now."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    view, projection = blender_camera.camera_matrices(scene, camera, depsgraph)
+    layer = CrowdLayer(*size)
+    try:
+        drawn, _ = layer.draw(
+            lambda: draw_handler.draw_crowds(bpy.context, Camera(view, projection))
+        )
+    finally:
+        layer.free()
+    return drawn
+
+
 def compared(scene, crowd_settings, bounds, light, colour_mode, height_share, centre_share):
     """(differences of compared pixels, how many) between Workbench with `light` and Texture
     colour, and the crowd in `colour_mode`, through a camera in front of the agent that sees
@@ -103,15 +117,7 @@ def compared(scene, crowd_settings, bounds, light, colour_mode, height_share, ce
     crowd_settings.colour_mode = colour_mode
     with SetRender(scene, bpy.context.view_layer.name) as workbench:
         expected, depth = workbench.frame(1, camera)
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    view, projection = blender_camera.camera_matrices(scene, camera, depsgraph)
-    layer = CrowdLayer(*SIZE)
-    try:
-        drawn, _ = layer.draw(
-            lambda: draw_handler.draw_crowds(bpy.context, Camera(view, projection))
-        )
-    finally:
-        layer.free()
+    drawn = viewport_drawing(scene, camera, SIZE)
     both = (depth < NOTHING) & (drawn[..., 3] > 0)
     inside = both.copy()
     for dy in (-1, 0, 1):
@@ -187,16 +193,7 @@ def crowd_picture(scene, crowd_settings, frame, fresh=False):
     if fresh:
         state.runtime(scene, crowd_settings).free_gpu()
     scene.frame_set(frame)
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    view, projection = blender_camera.camera_matrices(scene, scene.camera, depsgraph)
-    layer = CrowdLayer(*VARIATION_SIZE)
-    try:
-        drawn, _ = layer.draw(
-            lambda: draw_handler.draw_crowds(bpy.context, Camera(view, projection))
-        )
-    finally:
-        layer.free()
-    return drawn
+    return viewport_drawing(scene, scene.camera, VARIATION_SIZE)
 
 
 VARIATION_SIZE = (160, 120)

@@ -96,8 +96,8 @@ vec4 image_anisotropic(int layer, ivec2 size, int levels, vec2 uv, vec2 dx, vec2
 vec3 varied(uint row, uint material, uint materials, vec3 colour)
 {
   int first = int((row * materials + material) * uint(VARIATION_TEXELS));
-  vec3 r0 = texelFetch(u_variation, row_texel(first, VARIATION_WIDTH), 0).rgb;
-  vec3 r1 = texelFetch(u_variation, row_texel(first + 1, VARIATION_WIDTH), 0).rgb;
-  vec3 r2 = texelFetch(u_variation, row_texel(first + 2, VARIATION_WIDTH), 0).rgb;
+  vec3 r0 = texelFetch(u_variation, row_texel(first, u_variation_width), 0).rgb;
+  vec3 r1 = texelFetch(u_variation, row_texel(first + 1, u_variation_width), 0).rgb;
+  vec3 r2 = texelFetch(u_variation, row_texel(first + 2, u_variation_width), 0).rgb;
   return max(vec3(dot(r0, colour), dot(r1, colour), dot(r2, colour)), vec3(0.0));
 }

@@ -123,7 +123,8 @@ assert all(s.dtype.itemsize == s.nbytes for s in (INSTANCE, BAKE, LOOK, MATERIAL
 # same unlit (as Flat lighting shows them), then the diagnostic tints of render/instances.py.
 COLOUR_MODES = ("material", "flat", "plain", "action", "state", "lod")
 # Per (variation row, material) of the colour variation texture u_variation: the three rows of a
-# 3x3 linear-RGB matrix (core/variation.py), row-wrapped VARIATION_WIDTH texels wide.
+# 3x3 linear-RGB matrix (core/variation.py), row-wrapped VARIATION_WIDTH texels wide, or as wide
+# as the GPU's texture size allows where that is less (u_variation_width).
 VARIATION_TEXELS = 3
 VARIATION_WIDTH = 1024
 
@@ -133,7 +134,6 @@ DEFINES = {
     "COLOUR_MATERIAL": COLOUR_MODES.index("material"),
     "COLOUR_FLAT": COLOUR_MODES.index("flat"),
     "VARIATION_TEXELS": VARIATION_TEXELS,
-    "VARIATION_WIDTH": VARIATION_WIDTH,
 }
 
 
@@ -182,6 +182,7 @@ DRAW_INPUT = ("a_draw", "VEC4")
 _DRAW_UNIFORMS = (
     ("u_view_projection", "MAT4"),
     ("u_colour_mode", "INT"),  # COLOUR_MODES
+    ("u_variation_width", "INT"),  # the colour variation texture's width, a power of two
     # Blender's own name: Blender sets it when the framebuffer encodes sRGB itself (its viewport
     # overlay); nothing sets it elsewhere, so it stays false.
     ("srgbTarget", "BOOL"),

@@ -194,6 +194,10 @@ class CrowdRenderer:
         self._variation_key = None
         self._variation_rows = 1
         self._variation_height = 0
+        # Rows as wide as the GPU allows, up to VARIATION_WIDTH (a power of two: the shaders
+        # mask and shift).
+        most = int(backend.max_texture_size or VARIATION_WIDTH)
+        self.variation_width = min(VARIATION_WIDTH, 1 << (most.bit_length() - 1))
 
     # -- resources, created on first use ------------------------------------------------------
 
@@ -344,9 +348,9 @@ class CrowdRenderer:
         texels = matrices.reshape(-1, 3)  # matrix rows, in (row, material, k) order
         assert VARIATION_TEXELS == matrices.shape[2]
         height = check_variation(
-            len(texels), VARIATION_WIDTH, self.backend.max_texture_size, len(crowd)
+            len(texels), self.variation_width, self.backend.max_texture_size, len(crowd)
         )
-        data = np.zeros((height, VARIATION_WIDTH, 4), dtype=np.float32)
+        data = np.zeros((height, self.variation_width, 4), dtype=np.float32)
         data.reshape(-1, 4)[: len(texels), :3] = texels
         old = self._resources.get("variation")
         if old is not None and self._variation_height == height:
@@ -689,6 +693,7 @@ class CrowdRenderer:
         uniforms = {
             "u_view_projection": camera.view_projection,
             "u_colour_mode": COLOUR_MODES.index(colour_mode),
+            "u_variation_width": self.variation_width,
             "u_vertex_count": self.character.vertex_count,
         }
         shared_textures = {"u_images": self._images(), "u_variation": variation}

@@ -152,7 +152,8 @@ def test_cache_state_colours_track_the_blended_share(addon):
     assert none_agents == 0.0 and none_pixels == 0.0  # one slot never holds both keys of a pose
     # Room for every key: every agent blends (a key an agent reaches for the first time is baked
     # on demand that frame, so the hit rate may stay below 1).
-    assert all_agents == 1.0 and all_pixels == 1.0
+    # (Studio lighting's highlights turn a few pixels white, neither green nor orange.)
+    assert all_agents == 1.0 and all_pixels > 0.998
     pixels = [share for _, _, share, _ in shares]
     assert pixels == sorted(pixels) and 0.0 < pixels[1] < 1.0, shares
 

@@ -18,7 +18,7 @@ from _common import ROOT, check, rss_bytes
 MODULE = "bl_ext.user_default.crowd_cache"
 CYCLES = 100
 ONE_EACH = {
-    "class": 21,
+    "class": 26,
     "property": 1,
     "app_handler": 6,
     "draw_handler": 1,
@@ -82,7 +82,7 @@ for cycle in range(CYCLES):
     addon_utils.enable(MODULE, default_set=True)
     found, debug = counts()
     check(
-        found == ONE_EACH and blender_side(debug) == (21, 6, 1, True),
+        found == ONE_EACH and blender_side(debug) == (26, 6, 1, True),
         f"cycle {cycle}: after enable: {found} {blender_side(debug)}",
     )
 growth = rss_bytes() - baseline

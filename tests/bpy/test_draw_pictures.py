@@ -126,7 +126,8 @@ def state_shares(rgb) -> tuple[float, float]:
     blended agents are green, skinned ones orange, whatever the light."""
     r, g = rgb[..., 0].astype(int), rgb[..., 1].astype(int)
     covered = rgb.max(axis=2) > 0
-    green, orange = covered & (g > r + 8), covered & (r > g + 8)
+    # Studio lighting's highlights whiten a few pixels: the channels' order is what tells.
+    green, orange = covered & (g > r), covered & (r > g)
     assert (green | orange).sum() > 0.97 * covered.sum()  # every crowd pixel is one or the other
     return green.sum() / covered.sum(), orange.sum() / covered.sum()
 
@@ -152,8 +153,7 @@ def test_cache_state_colours_track_the_blended_share(addon):
     assert none_agents == 0.0 and none_pixels == 0.0  # one slot never holds both keys of a pose
     # Room for every key: every agent blends (a key an agent reaches for the first time is baked
     # on demand that frame, so the hit rate may stay below 1).
-    # (Studio lighting's highlights turn a few pixels white, neither green nor orange.)
-    assert all_agents == 1.0 and all_pixels > 0.998
+    assert all_agents == 1.0 and all_pixels == 1.0
     pixels = [share for _, _, share, _ in shares]
     assert pixels == sorted(pixels) and 0.0 < pixels[1] < 1.0, shares
 

@@ -1,4 +1,4 @@
-# gui-screen: 1200x2700
+# gui-screen: 1200x3100
 """Play and scrub: during playback the crowd's pixels change from frame to frame and every frame
 is planned; keyboard jumps (Shift+Left/Right, Left/Right) land on the right frame with the
 Statistics sub-panel reading that frame's figures; a frame seen again looks the same."""

@@ -1,4 +1,4 @@
-# gui-screen: 1200x2700
+# gui-screen: 1200x3100
 """Settings changed in the Keyframe Cache sub-panel with the mouse and keyboard, as a user does:
 Ctrl+Wheel over the Colour, Policy and Planner menus, a new Cache Size typed in. Each change
 reaches the crowd's settings, the 3D view is redrawn with a new plan, and the colour and the
@@ -60,8 +60,11 @@ def steps():
     yield from guitest.redraws()
     before = guitest.grab_view().astype(np.int16)
 
-    yield from ctrl_wheel(ui, widget(ui, "Colour:", "settings_colour_before"))
-    yield from guitest.wait_until(lambda: crowd.colour_mode == "CACHE", "Colour: By cache state")
+    colour_menu = widget(ui, "Colour:", "settings_colour_before")
+    # From the default Material, one wheel step each: Flat, By action, By cache state.
+    for mode, label in (("FLAT", "Flat"), ("ACTION", "By action"), ("CACHE", "By cache state")):
+        yield from ctrl_wheel(ui, colour_menu)
+        yield from guitest.wait_until(lambda m=mode: crowd.colour_mode == m, f"Colour: {label}")
     yield from guitest.redraws()  # the same plan, drawn in other colours
     after = guitest.grab_view().astype(np.int16)
     recoloured = int(np.count_nonzero(np.abs(after - before).max(axis=2) > 30))
@@ -81,15 +84,15 @@ def steps():
         yield from redrawn_with_new_plan(crowd)
         check(guitest.runtime(crowd).planner_key != old_key, f"{label} kept the old planner")
 
-    yield from guitest.type_into(ui, *widget(ui, "Size", "settings_cache_size_before"), "8")
-    yield from guitest.wait_until(lambda: crowd.cache_size == 8, "Cache Size 8")
+    yield from guitest.type_into(ui, *widget(ui, "Size", "settings_cache_size_before"), "2")
+    yield from guitest.wait_until(lambda: crowd.cache_size == 2, "Cache Size 2")
     yield from redrawn_with_new_plan(crowd)
-    check(guitest.runtime(crowd).planner.capacity == 8, "the planner kept its old cache size")
-    warm_at_8 = warm(crowd)
-    guitest.record.update(orange_share_64_slots=warm_at_64, orange_share_8_slots=warm_at_8)
+    check(guitest.runtime(crowd).planner.capacity == 2, "the planner kept its old cache size")
+    warm_at_2 = warm(crowd)
+    guitest.record.update(orange_share_64_slots=warm_at_64, orange_share_2_slots=warm_at_2)
     check(
-        warm_at_8 > warm_at_64 + 0.1,
-        f"8 slots look as skinned as 64: {warm_at_8:.0%} orange against {warm_at_64:.0%}",
+        warm_at_2 > warm_at_64 + 0.1,
+        f"2 slots look as skinned as 64: {warm_at_2:.0%} orange against {warm_at_64:.0%}",
     )
     lines = guitest.ocr(ui, "settings_after")
     problems = guitest.statistics_problems(lines, dict(guitest.runtime(crowd).stats))

@@ -11,7 +11,9 @@ void main()
   skin_keyframe(action, keyframe, a_position, a_normal, a_bones, a_weights, a_dual_quaternion,
                 position, normal);
   v_entry = encode_entry(position, normal, bake.bounds);
-  ivec2 texel = row_texel(slot * u_vertex_count + gl_VertexID, u_target_width);
+  /* Any width (a slot per row is V wide): the bake skins, so a division here costs nothing. */
+  int index = slot * u_vertex_count + gl_VertexID;
+  ivec2 texel = ivec2(index % u_target_width, index / u_target_width);
   vec2 ndc = (vec2(texel) + 0.5) / vec2(u_target_width, u_target_height) * 2.0 - 1.0;
   gl_Position = vec4(ndc, 0.0, 1.0);
   gl_PointSize = 1.0;

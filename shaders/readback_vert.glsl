@@ -4,7 +4,7 @@
 void main()
 {
   ivec2 size = textureSize(u_source, 0);
-  ivec2 texel = row_texel(gl_VertexID, size.x);
+  ivec2 texel = ivec2(gl_VertexID % size.x, gl_VertexID / size.x);  /* any width */
   v_bits = texelFetch(u_source, texel, 0);
   gl_Position = vec4((vec2(texel) + 0.5) / vec2(size) * 2.0 - 1.0, 0.0, 1.0);
   gl_PointSize = 1.0;

@@ -26,13 +26,13 @@ from crowd_cache_addon.render import interface, shader_source  # noqa: E402
 
 # The cut-down bodies: each replaces one line of shaders/blend_vert.glsl.
 SECOND_FETCH = (
-    "decode_entry(texelFetch(u_cache, row_texel(first1 + gl_VertexID, u_cache_width), 0), "
-    "local1, normal1);"
+    "decode_entry(texelFetch(u_cache, cache_texel(int(instance.state.z >> 16), source), 0),\n"
+    "               local1, direction1);"
 )
 CUTS = {
-    "blend, one entry read": (SECOND_FETCH, "local1 = local0; normal1 = normal0;"),
+    "blend, one entry read": (SECOND_FETCH, "local1 = local0; direction1 = direction0;"),
     "blend, no normals decoded": (
-        "emit_vertex(instance, local, mix(normal0, normal1, weight));",
+        "emit_vertex(instance, local, entry_normal(mix(direction0, direction1, weight)));",
         "emit_vertex(instance, local, vec3(0.0, 0.0, 1.0));",
     ),
 }
@@ -47,7 +47,7 @@ def patched_programs(cache_format: str) -> dict:
         assert old in base, f"blend_vert.glsl no longer has: {old}"
         file = f"blend_cut_{i}.glsl"
         bodies[file] = base.replace(old, new)
-        spec = interface.PROGRAMS[f"blend_{cache_format}"]
+        spec = interface.PROGRAMS[interface.blend_program(cache_format, False)]
         programs[name] = dataclasses.replace(spec, name=file, vertex=spec.vertex[:-1] + (file,))
     shader_source._read = lambda file: bodies[file] if file in bodies else original(file)
     interface.PROGRAMS.update({spec.name: spec for spec in programs.values()})
@@ -81,7 +81,9 @@ def main(argv=None) -> int:
             backend, character, library, table.key_count, cache_format=args.cache_format
         )
         if name in cuts:  # the renderer draws its blends with the cut-down program
-            renderer._programs[f"blend_{args.cache_format}"] = backend.program(cuts[name].name)
+            assert renderer.cache_layout.one_row_per_slot
+            blend = interface.blend_program(args.cache_format, False)
+            renderer._programs[blend] = backend.program(cuts[name].name)
         runs[name] = (renderer, Planner(table, table.key_count), renderer.target(*size))
     times = {name: [] for name in names}
     per_vertex = 1e9 / (args.agents * character.vertex_count)

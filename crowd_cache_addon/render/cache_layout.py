@@ -2,14 +2,19 @@
 twin of the shaders' packing (shaders/lib_cache.glsl), for tests and tools.
 
 One texel per cached vertex. Slot s holds one baked keyframe mesh as the run of texels
-s * V .. s * V + V - 1 (V vertices), laid row after row in a texture whose width is a power of two
-(the shaders mask and shift) no wider than the GPU allows, so slots need not start at a row.
+s * V .. s * V + V - 1 (V vertices), laid row after row. Usually the texture is V texels wide and
+a slot is one row, so a blend reads texel (vertex, slot) with no arithmetic at all; a character
+wider than the GPU allows (or a cache of more slots than it has rows) wraps instead: the width a
+power of two up to the limit (the shaders mask and shift), and a slot need not start at a row.
+Either way no texel is wasted between slots.
 
 - `compact` (8 bytes, RG32UI, the default): the position quantised to 14 bits per axis within the
   key's bounds, a cube of side `step` x 16383 from `origin` (the key's smallest corner; step = its
   longest extent / 16383), so a position is off by at most sqrt(3) / 2 steps, 5.3e-5 of the key's
-  bounding-box diagonal; the unit normal octahedral, 11 bits per component (at most 0.12 degrees
-  off). Bits: x = qx | qy << 14 | (qz & 15) << 28, y = qz >> 4 | nu << 10 | nv << 21.
+  bounding-box diagonal; the unit normal hemi-octahedral: its upper or lower half of the
+  octahedron turned 45 degrees onto the square, 9 signed bits per component and the half's sign
+  (at most 0.28 degrees off), which decodes in a few operations and mixes linearly. Bits:
+  x = qx | qy << 14 | (z < 0) << 31, y = qz | (u & 511) << 14 | v << 23 (u, v two's complement).
 - `full` (16 bytes, RGBA32UI): xyz the exact float32 position bits, w the octahedral normal in
   two signed 16-bit halves (x in the low half).
 
@@ -29,9 +34,9 @@ from ..core.errors import LimitError, SpecError
 
 MAX_SLOTS = 1 << 16  # a blend record holds both of an agent's slots in one 32-bit word
 POSITION_BITS = 14
-NORMAL_BITS = 11
+NORMAL_BITS = 9
 POSITION_LEVELS = (1 << POSITION_BITS) - 1  # 16383 steps across the longest extent
-NORMAL_HALF_RANGE = (1 << (NORMAL_BITS - 1)) - 1  # 1023: -1, 0 and +1 are exact
+NORMAL_HALF_RANGE = (1 << (NORMAL_BITS - 1)) - 1  # 255: -1, 0 and +1 are exact
 
 
 @dataclass(frozen=True)
@@ -79,6 +84,11 @@ class CacheLayout:
         return self.width * self.height * self.format.bytes_per_entry
 
     @property
+    def one_row_per_slot(self) -> bool:
+        """Slot s is texel row s (the blend reads texel (vertex, slot)); otherwise slots wrap."""
+        return self.width == self.vertex_count
+
+    @property
     def channels(self) -> int:
         return self.format.bytes_per_entry // 4
 
@@ -100,13 +110,19 @@ class CacheLayout:
 def cache_layout(
     vertex_count: int, capacity: int, max_size: int, format: str = DEFAULT_FORMAT
 ) -> CacheLayout:
-    """The smallest layout of `capacity` slots within the GPU limit; one texel when empty."""
+    """A layout of `capacity` slots within the GPU limit, one row per slot where the limit allows
+    (V wide, `capacity` rows), else wrapped; one texel when empty."""
     if capacity < 0:
         raise SpecError(f"cache size: must be zero or more, got {capacity}")
     texels = vertex_count * capacity
-    widest = 1 << (int(max_size).bit_length() - 1)  # the largest power of two within the limit
-    width = min(widest, 1 << max(0, (texels - 1).bit_length()))
-    height = max(1, -(-texels // width))
+    if not texels:
+        width = height = 1
+    elif vertex_count <= max_size and capacity <= max_size:
+        width, height = vertex_count, capacity
+    else:
+        widest = 1 << (int(max_size).bit_length() - 1)  # the largest power of two within it
+        width = min(widest, 1 << max(0, (texels - 1).bit_length()))
+        height = max(1, -(-texels // width))
     if height > max_size:
         most = (max_size * max_size) // vertex_count
         raise LimitError(
@@ -190,10 +206,36 @@ def quantise_positions(positions: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     return np.clip(np.floor(steps + np.float32(0.5)), 0, POSITION_LEVELS).astype(np.uint32)
 
 
+def _hemi_octahedral(normals: np.ndarray) -> np.ndarray:
+    """(n, 3) unit normals -> (n, 2) points of [-1, 1]^2: the normal's half of the octahedron
+    (the sign of z says which) turned 45 degrees onto the square."""
+    n = np.asarray(normals, dtype=np.float32)
+    n = n / np.abs(n).sum(axis=1, keepdims=True)
+    return np.clip(np.stack([n[:, 0] + n[:, 1], n[:, 0] - n[:, 1]], axis=1), -1.0, 1.0)
+
+
 def quantise_normals(normals: np.ndarray) -> np.ndarray:
-    """(n, 3) unit normals -> (n, 2) uint32 octahedral codes of a compact entry."""
-    q = np.floor(_octahedral(normals) * NORMAL_HALF_RANGE + np.float32(0.5)).astype(np.int32)
-    return (q + NORMAL_HALF_RANGE).astype(np.uint32)
+    """(n, 3) unit normals -> (n, 3) int32 codes of a compact entry: u, v in [-255, 255] and
+    1 where the normal points down (z < 0)."""
+    p = _hemi_octahedral(normals) * np.float32(NORMAL_HALF_RANGE)
+    q = np.floor(p + np.float32(0.5)).astype(np.int32)
+    down = (np.asarray(normals)[:, 2] < 0.0).astype(np.int32)
+    return np.concatenate([q, down[:, None]], axis=1)
+
+
+def normal_directions(codes: np.ndarray) -> np.ndarray:
+    """(n, 3) codes (u, v, down) -> (n, 3) float32 vectors that mix linearly, as the shader's
+    decode_entry gives them (u, v and the signed height of the octahedron)."""
+    p = codes[:, :2].astype(np.float32)
+    z = np.float32(NORMAL_HALF_RANGE) - np.abs(p).max(axis=1)
+    return np.stack([p[:, 0], p[:, 1], np.where(codes[:, 2] != 0, -z, z)], axis=1)
+
+
+def direction_normals(directions: np.ndarray) -> np.ndarray:
+    """(n, 3) mixed directions -> (n, 3) unit normals, as the shader's entry_normal does."""
+    d = np.asarray(directions, dtype=np.float32)
+    n = np.stack([d[:, 0] + d[:, 1], d[:, 0] - d[:, 1], 2.0 * d[:, 2]], axis=1)
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
 def pack_entries(positions, normals, bounds=None, format: str = DEFAULT_FORMAT) -> np.ndarray:
@@ -203,18 +245,21 @@ def pack_entries(positions, normals, bounds=None, format: str = DEFAULT_FORMAT) 
         return np.concatenate([position_bits, pack_normals(normals)[:, None]], axis=1)
     q = quantise_positions(positions, bounds)
     n = quantise_normals(normals)
-    low = q[:, 0] | (q[:, 1] << 14) | ((q[:, 2] & 15) << 28)
-    high = (q[:, 2] >> 4) | (n[:, 0] << 10) | (n[:, 1] << 21)
+    u, v = (n[:, i].astype(np.uint32) & np.uint32(0x1FF) for i in (0, 1))
+    low = q[:, 0] | (q[:, 1] << 14) | (n[:, 2].astype(np.uint32) << 31)
+    high = q[:, 2] | (u << 14) | (v << 23)
     return np.stack([low, high], axis=1).astype(np.uint32)
 
 
 def entry_steps(entries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(V, 2) compact entries -> (V, 3) position steps and (V, 2) normal codes, as uint32."""
+    """(V, 2) compact entries -> (V, 3) uint32 position steps and (V, 3) int32 normal codes
+    (u, v, down)."""
     e = np.ascontiguousarray(entries, dtype=np.uint32)
     low, high = e[:, 0], e[:, 1]
     mask = np.uint32(POSITION_LEVELS)
-    q = np.stack([low & mask, (low >> 14) & mask, (low >> 28) | ((high & 0x3FF) << 4)], axis=1)
-    n = np.stack([(high >> 10) & 0x7FF, high >> 21], axis=1)
+    q = np.stack([low & mask, (low >> 14) & mask, high & mask], axis=1)
+    signed = high.view(np.int32)
+    n = np.stack([(signed << 9) >> 23, signed >> 23, (low >> 31).astype(np.int32)], axis=1)
     return q, n
 
 
@@ -227,5 +272,4 @@ def decode_entries(entries: np.ndarray, bounds=None) -> tuple[np.ndarray, np.nda
     q, n = entry_steps(entries)
     bounds = np.asarray(bounds, dtype=np.float32)
     positions = bounds[:3] + bounds[3] * q.astype(np.float32)
-    normals = _from_octahedral((n.astype(np.float32) - NORMAL_HALF_RANGE) / NORMAL_HALF_RANGE)
-    return positions, normals
+    return positions, direction_normals(normal_directions(n))

@@ -230,20 +230,29 @@ def _cache_programs(cache_format) -> tuple[Program, ...]:
             blocks=(("u_bakes", BAKE),),
             defines=defines,
         ),
-        Program(
-            name=f"blend_{cache_format.name}",
-            vertex=_VERTEX_LIBS + ("lib_cache.glsl", "blend_vert.glsl"),
-            fragment=_DRAW_FRAGMENT,
-            samplers=(("u_cache", "UINT_2D"),) + _DRAW_SAMPLERS,
-            # The cache's width as a uniform: a texture-size query per vertex costs more.
-            uniforms=_DRAW_UNIFORMS + (("u_vertex_count", "INT"), ("u_cache_width", "INT")),
-            inputs=(DRAW_INPUT,),  # the rest comes from the cache, at the source vertex
-            varyings=_DRAW_VARYINGS,
-            outputs=_DRAW_OUTPUTS,
-            blocks=_DRAW_BLOCKS,
-            defines=defines[:1],
+        *(
+            Program(
+                name=blend_program(cache_format.name, wrapped),
+                vertex=_VERTEX_LIBS + ("lib_cache.glsl", "blend_vert.glsl"),
+                fragment=_DRAW_FRAGMENT,
+                samplers=(("u_cache", "UINT_2D"),) + _DRAW_SAMPLERS,
+                # The cache's width as a uniform: a texture-size query per vertex costs more.
+                uniforms=_DRAW_UNIFORMS + (("u_vertex_count", "INT"), ("u_cache_width", "INT")),
+                inputs=(DRAW_INPUT,),  # the rest comes from the cache, at the source vertex
+                varyings=_DRAW_VARYINGS,
+                outputs=_DRAW_OUTPUTS,
+                blocks=_DRAW_BLOCKS,
+                defines=defines[:1] + (("CACHE_WRAPPED", int(wrapped)),),
+            )
+            for wrapped in (False, True)
         ),
     )
+
+
+def blend_program(cache_format: str, wrapped: bool) -> str:
+    """The blend program of a cache format and layout: a slot per row (the usual case, a texel
+    fetch with no address arithmetic) or wrapped rows (cache_layout.py)."""
+    return f"blend_{cache_format}" + ("_wrapped" if wrapped else "")
 
 
 _PROGRAMS = (

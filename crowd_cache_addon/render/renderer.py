@@ -31,6 +31,7 @@ from .interface import (
     INSTANCE,
     VARIATION_TEXELS,
     VARIATION_WIDTH,
+    blend_program,
     skinning_program,
 )
 from .limits import (
@@ -578,6 +579,11 @@ class CrowdRenderer:
                 order = np.flatnonzero(chosen if count == 1 else chosen & (levels == level))
                 if not len(order):
                     continue
+                if blend:
+                    # Agents that read the same cache rows drawn one after another: their
+                    # fetches hit the texture cache (on llvmpipe 0.89x -> 0.91x static). Slots
+                    # fit 16 bits, so numpy sorts them by radix; the second slot follows the first.
+                    order = order[np.argsort(slots[0][order].astype(np.uint16), kind="stable")]
                 if colour_mode in MATERIAL_MODES:  # the agent's row of the colour variation
                     many = self._variation_rows > 1
                     colour = order.astype(np.uint32) if many else np.zeros(len(order), np.uint32)
@@ -716,12 +722,13 @@ class CrowdRenderer:
                 },
             )
         if mode != "static":
-            width = self._baked_layout().width if mode == "baked" else self.cache_layout.width
-            uniforms = dict(uniforms, u_cache_width=width)
+            layout = self._baked_layout() if mode == "baked" else self.cache_layout
+            uniforms = dict(uniforms, u_cache_width=layout.width)
+            blend = blend_program(self.cache_format.name, not layout.one_row_per_slot)
         first_block = 0
         for state, level, count in self._groups:
             if state == BLENDED:
-                name, textures = f"blend_{self.cache_format.name}", {"u_cache": cache}
+                name, textures = blend, {"u_cache": cache}
             elif state == SKINNED:
                 name = skinning_program("skin", self.character.uses_dual_quaternions)
                 textures = {"u_anim": self._anim()}

@@ -164,7 +164,7 @@ if __name__ != "__main__":
             worst_position = max(worst_position, float(error))
             worst_normal = max(worst_normal, float(angle_degrees(normals, expected_normals).max()))
         relative = worst_position / character.diagonal
-        if FORMATS[cache_format].compact:  # 14-bit positions, 11-bit octahedral normals
+        if FORMATS[cache_format].compact:  # 14-bit positions, 9-bit hemi-octahedral normals
             assert relative <= 1e-4 and worst_normal <= 0.5, (name, relative, worst_normal)
         else:  # float32 positions, 16-bit octahedral normals
             assert relative <= 1e-5 and worst_normal <= 0.01, (name, relative, worst_normal)

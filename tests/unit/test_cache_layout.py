@@ -33,9 +33,23 @@ def test_entries_round_trip_within_their_quantisation(cache_format):
     if cache_format == "compact":
         # Half a step on each axis at most: sqrt(3) / 2 steps, 5.3e-5 of the diagonal.
         assert error <= np.sqrt(3) / 2 * bounds[3] * 1.0001 <= 5.3e-5 * diagonal
-        assert angles(got_normals, normals).max() <= 0.12
+        # Hemi-octahedral, 9 bits per component: at most 0.28 degrees (2 million normals: 0.274).
+        assert angles(got_normals, normals).max() <= 0.28
     else:
         assert error == 0.0 and angles(got_normals, normals).max() <= 0.004
+
+
+def test_a_slot_is_a_row_where_the_gpu_allows_and_wraps_where_it_does_not():
+    one_row = cache_layout(2100, 128, 16384)
+    assert (one_row.width, one_row.height, one_row.one_row_per_slot) == (2100, 128, True)
+    assert one_row.texel(5, 7) == (7, 5) and one_row.texture_bytes == one_row.nbytes
+    wide = cache_layout(20000, 8, 16384)  # a character wider than the GPU allows
+    assert (wide.width, wide.one_row_per_slot) == (16384, False)
+    assert wide.texel(1, 0) == (20000 - 16384, 1) and wide.height == -(-8 * 20000 // 16384)
+    many = cache_layout(100, 20000, 16384)  # more slots than the GPU has rows
+    assert not many.one_row_per_slot and many.width & (many.width - 1) == 0
+    empty = cache_layout(100, 0, 16384)
+    assert (empty.width, empty.height) == (1, 1)
 
 
 def test_the_papers_case_and_the_slot_limit():

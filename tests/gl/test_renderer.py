@@ -121,11 +121,19 @@ def test_baked_cache_equals_cpu_reference_on_real_characters(backend, name, cach
     check_cache_against_reference(backend, character, library, cache_format)
 
 
+@pytest.mark.parametrize("layout", ["one row per slot", "wrapped"])
 @pytest.mark.parametrize("cache_format", sorted(FORMATS))
-def test_cache_skin_and_baked_give_the_same_picture(backend, synthetic, cache_format):
+def test_cache_skin_and_baked_give_the_same_picture(
+    backend, synthetic, cache_format, layout, monkeypatch
+):
+    """Both blend programs: a slot per texture row, and slots wrapped over rows of a GPU narrower
+    than the character (254 vertices against 128 texels)."""
     character, library = synthetic
     table = library.table
+    if layout == "wrapped":
+        monkeypatch.setattr(backend, "max_texture_size", 128)
     renderer = CrowdRenderer(backend, character, library, 5, cache_format=cache_format)
+    assert renderer.cache_layout.one_row_per_slot == (layout == "one row per slot")
     planner = Planner(table, 5)
     crowd = scatter(table, 49, seed=7, spacing=0.8)
     camera = frame_crowd(crowd.transforms, character.bounds(), SIZE[0] / SIZE[1], "eye")

@@ -56,4 +56,3 @@ vec3 entry_normal(vec3 direction)
 }
 
 #endif
-

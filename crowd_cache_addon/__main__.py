@@ -24,6 +24,12 @@ if __name__ == "__main__":
 import argparse  # noqa: E402
 import importlib  # noqa: E402
 
+# Imported here, under the early exit above: an interrupt in an import statement inside main()
+# would raise where nothing catches it.
+from .cli import keep_stdout_for_results, results  # noqa: E402
+from .core.errors import CrowdCacheError  # noqa: E402
+from .core.files import install_signal_handlers, received_signal  # noqa: E402
+
 SUBCOMMANDS = {
     "simulate": "Run the keyframe-cache planner on a JSON spec and print per-frame costs "
     "(no Blender).",
@@ -42,8 +48,6 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
     def print_help(self, file=None):  # asked for: a result, on stdout
-        from .cli import results
-
         super().print_help(file or results())
 
 
@@ -64,12 +68,14 @@ def _run(argv) -> int:
     return int(module.run(args) or 0)
 
 
-def main(argv=None) -> int:
-    from .cli import results
-    from .core.errors import CrowdCacheError
-    from .core.files import received_signal
-
+def main(argv=None, handle_signals: bool = False) -> int:
+    """Run one command; `handle_signals` (the command line's own process): SIGINT and SIGTERM
+    raise from the first line of the try on, so an interrupt anywhere is caught below, and are
+    ignored once the work is done or refused (a signal during Python's and Blender's own shutdown
+    would only turn the status into a crash, or print a traceback from an atexit callback)."""
     try:
+        if handle_signals:
+            install_signal_handlers()
         status = _run(argv)
         results().flush()  # a closed pipe shows here, not at exit
         return status
@@ -94,24 +100,17 @@ def main(argv=None) -> int:
             "(set CROWD_CACHE_DEBUG=1 for the traceback)\n"
         )
         return 1
+    finally:
+        if handle_signals:
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(signum, signal.SIG_IGN)
 
 
 def _discard_stdout():
-    from .cli import results
-
     with open(os.devnull, "w") as sink:
         os.dup2(sink.fileno(), results().fileno())
 
 
 if __name__ == "__main__":
-    from .cli import keep_stdout_for_results
-    from .core.files import install_signal_handlers
-
-    install_signal_handlers()
     keep_stdout_for_results()
-    status = main()
-    # The work is done (or refused): a signal during Python's and Blender's own shutdown would
-    # only turn the status into a crash, or print a traceback from an atexit callback.
-    for _signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(_signum, signal.SIG_IGN)
-    sys.exit(status)
+    sys.exit(main(handle_signals=True))
